@@ -19,6 +19,8 @@ Usage::
 
     timeout 1200 python scripts/bench_uniform.py                 # both sizes
     timeout 600 python scripts/bench_uniform.py --sizes 15x50 --sweeps 400 --no-hopsy
+    timeout 600 python scripts/bench_uniform.py --sizes 15x50 --disorder 3      # per-contact angles
+    python scripts/bench_uniform.py --response [--disorder 3]                   # shear choice
 
 hopsy is optional: ``pip install hopsy`` (PyPI; pulls PolyRound, optlang, arviz,
 pandas, scikit-learn).
@@ -41,34 +43,38 @@ from granlp.samplers.uniform import DEFAULT_COMPENSATION, DIRECTIONS, Convergenc
 __all__ = ["shear_matrix", "response_decay", "granlp_run", "hopsy_run", "report", "main"]
 
 
-def response_decay(width, depth, mu, lam, depths=(2, 5, 10, 20, 50, 100)):
+def response_decay(width, depth, mu, lam, depths=(2, 5, 10, 20, 50, 100), disorder=0.0, disorder_seed=0):
     """Largest ``|dC|`` per layer after a unit move ``du`` of the middle top bead.
 
     The linear response behind the choice of the shear ``lam`` (``dp = du + lam dC``):
     a move whose effect decays with depth is limited only by nearby contact laws.
+    With ``disorder`` (degrees) the piling has per-contact angles and the response
+    uses eq. (5) in its general form (``q1 = v1 + kappa p``).
     """
-    pr = Problem.create(slab(width, depth), mu)
+    pr = Problem.create(slab(width, depth, disorder=disorder, disorder_seed=disorder_seed), mu)
     s = UniformSampler(pr, compensation=lam)
-    mask, ul, ur, cyclic, lid, w, slopes = s._static
+    mask, ul, ur, cyclic, lid, w, _ = s._static
+    vc = pr.vertex_coefficients
     D, W = mask.shape
     dC = np.zeros(D)
     resp = [np.zeros(mask.shape) for _ in range(4)]
     # the response is the layer recursion of the direction, as in the kernels
-    from granlp.equations import vertex_charges, vertex_split
+    from granlp.equations import vertex_base, vertex_split
 
     i0 = W // 2
     for z in range(D):
         for i in range(W):
             if z == 0:
-                dQ1 = dQ2 = dS = 0.0
+                dQ1 = dQ2 = dS1 = dS2 = 0.0
             else:
                 a, b = ul[z, i], ur[z, i]
                 dQ1, dQ2 = resp[0][z - 1, a], resp[1][z - 1, b]
-                dS = resp[2][z - 1, a] + resp[3][z - 1, b]
-            v1, v2 = vertex_charges.py_func(dQ1, dQ2, dS, 0.0)
+                dS1, dS2 = resp[2][z - 1, a], resp[3][z - 1, b]
+            tau, kap, eS, eQ1, eQ2, eW = vc[z, i]
+            v1, v2 = vertex_base.py_func(dQ1, dQ2, dS1, dS2, 0.0, tau, eS, eQ1, eQ2, eW)
             x = lam * (v1 + v2) + (1.0 if (z, i) == (0, i0) else 0.0)
-            y1, y2 = vertex_split.py_func(dS, x)
-            resp[0][z, i], resp[1][z, i], resp[2][z, i], resp[3][z, i] = v1, v2, y1, y2
+            y1, y2 = vertex_split.py_func(dS1 + dS2, x)
+            resp[0][z, i], resp[1][z, i], resp[2][z, i], resp[3][z, i] = v1 + kap * x, v2 - kap * x, y1, y2
         dC[z] = np.abs(resp[0][z] + resp[1][z]).max()
     return {z: float(dC[z]) for z in depths if z < D}
 
@@ -79,14 +85,15 @@ def shear_matrix(problem, lam):
     mask = np.ascontiguousarray(g.mask)
     idx = np.flatnonzero(mask.ravel())
     N = idx.size
-    K = np.zeros((N, N))  # C_j = sum_k K_jk p_k + const
+    K = np.zeros((N, N))  # C_j = sum_k K_jk p_k + const, C_j the charge bead j passes down = receives + w
     out = [np.zeros(mask.shape) for _ in range(4)]
     zl = np.zeros(g.width)
+    coef = H.bead_coefficients(problem)
     for k, flat in enumerate(idx):
         e = np.zeros(mask.size)
         e[flat] = 1.0
         H.forward(mask, np.ascontiguousarray(g.upper_left), np.ascontiguousarray(g.upper_right), zl, 0.0,
-                  e.reshape(mask.shape), *out)
+                  coef, e.reshape(mask.shape), *out)
         K[:, k] = (out[0] + out[1]).ravel()[idx]
     M = np.eye(N) - lam * K
     # the charge received by a bead depends only on the beads above it: M is unit lower-triangular
@@ -188,6 +195,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", nargs="+", default=["15x50", "25x100"], help="WIDTHxDEPTH")
     ap.add_argument("--mu", type=float, default=0.4)
+    ap.add_argument("--disorder", type=float, default=0.0,
+                    help="geometric disorder d (degrees): every contact angle uniform in [60 - d, 60 + d]")
+    ap.add_argument("--disorder-seed", type=int, default=1, help="seed of the contact angles (default 1)")
     ap.add_argument("--chains", type=int, default=4)
     ap.add_argument("--sweeps", type=int, default=500, help="sweeps (N coordinate steps) per chain, after burn-in")
     ap.add_argument("--burn-sweeps", type=int, default=100)
@@ -200,9 +210,10 @@ def main(argv=None):
                     help="only print the linear response |dC| vs depth for several shears (201 x 120 slab)")
     args = ap.parse_args(argv)
     if args.response:
-        print("largest |dC| in a layer after a unit move of the middle top bead, 201 x 120 slab, mu = 0.4:")
+        print(f"largest |dC| in a layer after a unit move of the middle top bead, 201 x 120 slab, mu = {args.mu}, "
+              f"disorder {args.disorder} deg:")
         for lam in (0.0, 0.2, DEFAULT_COMPENSATION, 0.45, 0.5, 1 / math.sqrt(3), 0.6, 0.65):
-            r = response_decay(201, 120, args.mu, lam)
+            r = response_decay(201, 120, args.mu, lam, disorder=args.disorder, disorder_seed=args.disorder_seed)
             print(f"  lambda = {lam:.4f}: " + "  ".join(f"z={z}: {v:.3g}" for z, v in r.items()))
         return 0
     warnings.simplefilter("ignore", ConvergenceWarning)
@@ -213,12 +224,12 @@ def main(argv=None):
         have_hopsy = True
     except ImportError:
         have_hopsy = False
-    print(f"uniform sampler benchmark: mu={args.mu}, {args.chains} chains, {args.sweeps} sweeps/chain "
+    print(f"uniform sampler benchmark: mu={args.mu}, disorder={args.disorder} deg, {args.chains} chains, {args.sweeps} sweeps/chain "
           f"after {args.burn_sweeps} burn-in sweeps, {args.per} stored/chain; ESS = smallest bulk ESS "
           "over C at beads and P(f) bins")
     for size in args.sizes:
         W, D = (int(x) for x in size.lower().split("x"))
-        pr = Problem.create(slab(W, D), args.mu)
+        pr = Problem.create(slab(W, D, disorder=args.disorder, disorder_seed=args.disorder_seed), args.mu)
         N = pr.n_beads
         print(f"{W} x {D} ({N} beads):", flush=True)
         c = dict(chains=args.chains, per=args.per, seed=args.seed, burn_sweeps=args.burn_sweeps)

@@ -1,14 +1,25 @@
 """Numba kernels of the uniform sampler: hit-and-run in the ``p`` coordinates.
 
 The exact networks of a problem are parametrised by the free parameter ``p`` of
-every bead (MODEL.md): given ``p``, the layer recursion of
-:func:`granlp.equations.vertex_charges` and :func:`granlp.equations.vertex_split`
-fixes every ``q1, q2, s1, s2``, and the map ``p -> (q, s)`` is affine.  A direction
-``dp`` therefore moves every force linearly, ``(q, s) + t (dq, ds)``, where
-``(dq, ds)`` is the same recursion with ``w = 0`` and no lid (:func:`forward` with
-zero inputs).  The contact law at every bead (six linear inequalities in its
-``(q1, q2, s1, s2)``: the two cones and ``q >= 0``) then gives the chord
-``tmin <= t <= tmax`` of the polytope along the line in ``O(number of beads)``.
+every bead (MODEL.md): given ``p``, the layer recursion of eq. (5) in its
+per-contact-angle form (:func:`granlp.equations.vertex_base`: ``q1 = v1 + kappa p``,
+``q2 = v2 - kappa p``, and :func:`granlp.equations.vertex_split`) fixes every
+``q1, q2, s1, s2``, and the map ``p -> (q, s)`` is affine, with or without
+geometric disorder (on the regular lattice ``kappa = 0`` and the recursion is the
+paper's eq. 5 bit for bit).  A direction ``dp`` therefore moves every force
+linearly, ``(q, s) + t (dq, ds)``, where ``(dq, ds)`` is the same recursion with
+``w = 0`` and no lid (:func:`forward` with zero inputs).  The contact law at every
+bead (six linear inequalities in its ``(q1, q2, s1, s2)``: the two cones of its own
+contacts and ``q >= 0``) then gives the chord ``tmin <= t <= tmax`` of the polytope
+along the line in ``O(number of beads)``.
+
+Every kernel reads the bead's physics from one array ``coef`` of shape
+``(depth, width, N_COEF)`` (:func:`bead_coefficients`): the six coefficients of
+:func:`granlp.equations.vertex_coefficients` ``(tau, kappa, eS, eQ1, eQ2, eW)``
+followed by the cone slopes ``(a1, b1, a2, b2)`` of
+:func:`granlp.equations.contact_slopes` (``Problem.bead_slopes``).  There is one
+code path: a regular lattice is the case ``tau = tan 60``, the rest 0, every
+bead's slopes those of 60 degrees.
 
 Kernels
 -------
@@ -23,27 +34,122 @@ Kernels
 :func:`run_chain`
     Burn-in, thinning and periodic recomputation of the forces from ``p`` (so that
     rounding does not accumulate in the incremental updates).
+:func:`frictionless_kernel`
+    The frictionless (``mu = 0``) network of a piling with per-contact angles.
 """
 
 import math
 
 import numba
 import numpy as np
+from numba.extending import overload
 
-from ..equations import vertex_charges, vertex_split
+from ..equations import N_VCOEF, vertex_base, vertex_charges, vertex_split
 
-__all__ = ["forward", "min_slack", "hitrun_step", "coordinate_step", "run_chain", "HITRUN", "COORDINATE", "MIXED"]
+__all__ = ["forward", "min_slack", "hitrun_step", "coordinate_step", "run_chain", "frictionless_kernel",
+           "bead_coefficients", "N_COEF", "HITRUN", "COORDINATE", "MIXED"]
 
 #: Direction kinds of :func:`run_chain`.
 HITRUN, COORDINATE, MIXED = 0, 1, 2
+#: Columns of the per-bead coefficient array (:func:`bead_coefficients`).
+N_COEF = N_VCOEF + 4
+
+
+def bead_coefficients(problem, compact=None):
+    """The per-bead physics every kernel reads, ``coef``.
+
+    Parameters
+    ----------
+    problem : Problem
+    compact : bool, optional
+        Default: ``problem.regular``.  True requires a regular lattice.
+
+    Returns
+    -------
+    numpy.ndarray
+        Per-contact angles (``compact=False``): shape ``(depth, width, N_COEF)``,
+        columns 0-5 ``Problem.vertex_coefficients`` ``(tau, kappa, eS, eQ1, eQ2,
+        eW)`` (eq. 5 with per-contact angles,
+        :func:`granlp.equations.vertex_coefficients`), columns 6-9
+        ``Problem.bead_slopes`` ``(a1, b1, a2, b2)`` (the cones of the bead's two
+        lower contacts, :func:`granlp.equations.contact_slopes`), one contiguous
+        array.  Regular lattice (``compact=True``): shape ``(4,)``, the 60 degree
+        slopes ``Problem.slopes`` shared by every bead; the kernels then use the
+        paper's eq. (5) with its constants compiled in (same result bit for bit,
+        faster: see the module docstring).
+    """
+    if compact is None:
+        compact = problem.regular
+    if compact:
+        if not problem.regular:
+            raise ValueError("compact coefficients need a regular lattice")
+        return np.ascontiguousarray(problem.slopes, dtype=float)
+    return np.ascontiguousarray(np.concatenate(
+        [np.asarray(problem.vertex_coefficients, dtype=float), np.asarray(problem.bead_slopes, dtype=float)],
+        axis=-1))
+
+
+# -- the three accessors through which the kernels read a bead's physics ----------------
+# Plain-Python stubs; numba picks the implementation from the type of ``coef`` at
+# compile time (``overload``): a 3-d array (per-contact angles) or the regular
+# lattice's 1-d slopes.
+
+
+def _base(coef, z, i, Q1, Q2, S1, S2, w):
+    """``(v1, v2)``: ``q1, q2`` of bead ``(z, i)`` at ``p = 0`` given what it receives (eq. 5)."""
+
+
+def _shift(coef, z, i, v1, v2, x):
+    """``(q1, q2) = (v1 + kappa x, v2 - kappa x)``: the bead's ``q`` at ``p = x``."""
+
+
+def _slopes(coef, z, i):
+    """``(a1, b1, a2, b2)``: the cone slopes of the bead's lower contacts."""
+
+
+@overload(_base, inline="always")
+def _ov_base(coef, z, i, Q1, Q2, S1, S2, w):
+    if coef.ndim == 1:
+        def impl(coef, z, i, Q1, Q2, S1, S2, w):
+            return vertex_charges(Q1, Q2, S1 + S2, w)
+    else:
+        def impl(coef, z, i, Q1, Q2, S1, S2, w):
+            return vertex_base(Q1, Q2, S1, S2, w, coef[z, i, 0], coef[z, i, 2], coef[z, i, 3], coef[z, i, 4],
+                               coef[z, i, 5])
+    return impl
+
+
+@overload(_shift, inline="always")
+def _ov_shift(coef, z, i, v1, v2, x):
+    if coef.ndim == 1:
+        def impl(coef, z, i, v1, v2, x):
+            return v1, v2
+    else:
+        def impl(coef, z, i, v1, v2, x):
+            k = coef[z, i, 1]
+            return v1 + k * x, v2 - k * x
+    return impl
+
+
+@overload(_slopes, inline="always")
+def _ov_slopes(coef, z, i):
+    if coef.ndim == 1:
+        def impl(coef, z, i):
+            return coef[0], coef[1], coef[2], coef[3]
+    else:
+        def impl(coef, z, i):
+            return coef[z, i, 6], coef[z, i, 7], coef[z, i, 8], coef[z, i, 9]
+    return impl
 
 
 @numba.njit(cache=True)
-def forward(mask, ul, ur, lid, w, p, q1, q2, s1, s2):
+def forward(mask, ul, ur, lid, w, coef, p, q1, q2, s1, s2):
     """Forces of the network with free parameters ``p`` (all arrays ``(depth, width)``).
 
-    With ``lid = 0`` and ``w = 0`` it gives the linear response ``(dq, ds)`` to a
-    direction ``dp``.  Writes ``q1, q2, s1, s2`` in place (zero off the mask).
+    ``q1 = v1 + kappa p``, ``q2 = v2 - kappa p``, ``s1, s2 = (Sigma +- p)/2`` bead by
+    bead, layer by layer (``coef``: :func:`bead_coefficients`).  With ``lid = 0``
+    and ``w = 0`` it gives the linear response ``(dq, ds)`` to a direction ``dp``.
+    Writes ``q1, q2, s1, s2`` in place (zero off the mask).
     """
     D, W = mask.shape
     for z in range(D):
@@ -54,26 +160,75 @@ def forward(mask, ul, ur, lid, w, p, q1, q2, s1, s2):
                 s1[z, i] = 0.0
                 s2[z, i] = 0.0
                 continue
+            Q1 = 0.0
+            Q2 = 0.0
+            S1 = 0.0
+            S2 = 0.0
             if z == 0:
                 Q1 = 0.5 * lid[i]
                 Q2 = Q1
-                Sig = 0.0
             else:
-                Q1 = 0.0
-                Q2 = 0.0
-                Sig = 0.0
                 a = ul[z, i]
                 if a >= 0:
                     Q1 = q1[z - 1, a]
-                    Sig += s1[z - 1, a]
+                    S1 = s1[z - 1, a]
                 b = ur[z, i]
                 if b >= 0:
                     Q2 = q2[z - 1, b]
-                    Sig += s2[z - 1, b]
-            v1, v2 = vertex_charges(Q1, Q2, Sig, w)
-            x1, x2 = vertex_split(Sig, p[z, i])
-            q1[z, i] = v1
-            q2[z, i] = v2
+                    S2 = s2[z - 1, b]
+            v1, v2 = _base(coef, z, i, Q1, Q2, S1, S2, w)
+            x = p[z, i]
+            x1, x2 = vertex_split(S1 + S2, x)
+            q1[z, i], q2[z, i] = _shift(coef, z, i, v1, v2, x)
+            s1[z, i] = x1
+            s2[z, i] = x2
+
+
+@numba.njit(cache=True)
+def frictionless_kernel(mask, ul, ur, lid, w, coef, cot1, p, q1, q2, s1, s2):
+    """The frictionless network of a piling with per-contact angles (its ``p`` and forces).
+
+    At ``mu = 0`` every contact force is normal, ``s1 = q1 cot(theta1)`` and
+    ``s2 = -q2 cot(theta2)``; with ``q1 = v1 + kappa p`` and ``s1 = (Sigma + p)/2``
+    the first gives ``p = (2 cot1 v1 - Sigma) / (1 - 2 cot1 kappa)`` (the second then
+    holds too: with every tangential force zero the torque balance holds by itself).
+    ``cot1`` is ``(depth, width)``, ``coef`` the 3-d form of :func:`bead_coefficients`.  The network may need a pulling contact
+    (``q < 0``) deep down (``docs/disorder.md``): the caller checks.
+    """
+    D, W = mask.shape
+    for z in range(D):
+        for i in range(W):
+            p[z, i] = 0.0
+            q1[z, i] = 0.0
+            q2[z, i] = 0.0
+            s1[z, i] = 0.0
+            s2[z, i] = 0.0
+            if not mask[z, i]:
+                continue
+            Q1 = 0.0
+            Q2 = 0.0
+            S1 = 0.0
+            S2 = 0.0
+            if z == 0:
+                Q1 = 0.5 * lid[i]
+                Q2 = Q1
+            else:
+                a = ul[z, i]
+                if a >= 0:
+                    Q1 = q1[z - 1, a]
+                    S1 = s1[z - 1, a]
+                b = ur[z, i]
+                if b >= 0:
+                    Q2 = q2[z - 1, b]
+                    S2 = s2[z - 1, b]
+            v1, v2 = _base(coef, z, i, Q1, Q2, S1, S2, w)
+            k = coef[z, i, 1]
+            c = cot1[z, i]
+            x = (2.0 * c * v1 - (S1 + S2)) / (1.0 - 2.0 * c * k)
+            x1, x2 = vertex_split(S1 + S2, x)
+            p[z, i] = x
+            q1[z, i] = v1 + k * x
+            q2[z, i] = v2 - k * x
             s1[z, i] = x1
             s2[z, i] = x2
 
@@ -128,20 +283,27 @@ def _bead_bounds(q1, q2, s1, s2, d1, d2, e1, e2, a1, b1, a2, b2, tmin, tmax):
     return tmin, tmax
 
 
+@numba.njit(cache=True, inline="always")
+def _bounds_at(coef, z, i, q1, q2, s1, s2, d1, d2, e1, e2, tmin, tmax):
+    # _bead_bounds with the cone slopes of bead (z, i)
+    a1, b1, a2, b2 = _slopes(coef, z, i)
+    return _bead_bounds(q1[z, i], q2[z, i], s1[z, i], s2[z, i], d1, d2, e1, e2, a1, b1, a2, b2, tmin, tmax)
+
+
 @numba.njit(cache=True)
-def min_slack(mask, slopes, q1, q2, s1, s2):
+def min_slack(mask, coef, q1, q2, s1, s2):
     """Smallest relative slack of the contact law over all beads (``> 0``: strictly inside).
 
     Each constraint's slack is divided by the bead's charge ``q1 + q2`` (``inf``
-    when the network has no bead).
+    when the network has no bead); the cone slopes are each bead's (``coef``).
     """
-    a1, b1, a2, b2 = slopes[0], slopes[1], slopes[2], slopes[3]
     D, W = mask.shape
     m = math.inf
     for z in range(D):
         for i in range(W):
             if not mask[z, i]:
                 continue
+            a1, b1, a2, b2 = _slopes(coef, z, i)
             c = q1[z, i] + q2[z, i]
             if c <= 0.0:
                 return -math.inf
@@ -153,14 +315,14 @@ def min_slack(mask, slopes, q1, q2, s1, s2):
 
 
 @numba.njit(cache=True)
-def hitrun_step(mask, ul, ur, slopes, scale, lam, rng, p, q1, q2, s1, s2, dp, d1, d2, e1, e2):
+def hitrun_step(mask, ul, ur, coef, scale, lam, rng, p, q1, q2, s1, s2, dp, d1, d2, e1, e2):
     """One full-direction hit-and-run step; returns the chord length ``tmax - tmin``.
 
     ``dp = scale * N(0, 1) + lam dC`` on every bead (``scale``: the rescaling of the
-    coordinates, ``lam``: their shear, see :func:`run_chain`), response ``(d1, d2, e1, e2) = (dq1, dq2, ds1, ds2)`` computed and
-    bounded in the same pass, then ``t`` uniform on the chord.
+    coordinates, ``lam``: their shear, see :func:`run_chain`), response
+    ``(d1, d2, e1, e2) = (dq1, dq2, ds1, ds2)`` computed (``dq1 = dv1 + kappa dp``)
+    and bounded in the same pass, then ``t`` uniform on the chord.
     """
-    a1, b1, a2, b2 = slopes[0], slopes[1], slopes[2], slopes[3]
     D, W = mask.shape
     tmin = -math.inf
     tmax = math.inf
@@ -168,32 +330,29 @@ def hitrun_step(mask, ul, ur, slopes, scale, lam, rng, p, q1, q2, s1, s2, dp, d1
         for i in range(W):
             if not mask[z, i]:
                 continue
-            if z == 0:
-                dQ1 = 0.0
-                dQ2 = 0.0
-                dSig = 0.0
-            else:
-                dQ1 = 0.0
-                dQ2 = 0.0
-                dSig = 0.0
+            dQ1 = 0.0
+            dQ2 = 0.0
+            dS1 = 0.0
+            dS2 = 0.0
+            if z > 0:
                 a = ul[z, i]
                 if a >= 0:
                     dQ1 = d1[z - 1, a]
-                    dSig += e1[z - 1, a]
+                    dS1 = e1[z - 1, a]
                 b = ur[z, i]
                 if b >= 0:
                     dQ2 = d2[z - 1, b]
-                    dSig += e2[z - 1, b]
-            v1, v2 = vertex_charges(dQ1, dQ2, dSig, 0.0)
+                    dS2 = e2[z - 1, b]
+            v1, v2 = _base(coef, z, i, dQ1, dQ2, dS1, dS2, 0.0)
             x = scale[z, i] * rng.standard_normal() + lam * (v1 + v2)
             dp[z, i] = x
-            y1, y2 = vertex_split(dSig, x)
+            y1, y2 = vertex_split(dS1 + dS2, x)
+            v1, v2 = _shift(coef, z, i, v1, v2, x)
             d1[z, i] = v1
             d2[z, i] = v2
             e1[z, i] = y1
             e2[z, i] = y2
-            tmin, tmax = _bead_bounds(q1[z, i], q2[z, i], s1[z, i], s2[z, i], v1, v2, y1, y2,
-                                      a1, b1, a2, b2, tmin, tmax)
+            tmin, tmax = _bounds_at(coef, z, i, q1, q2, s1, s2, v1, v2, y1, y2, tmin, tmax)
     if not (tmax > tmin) or not math.isfinite(tmax - tmin):
         return 0.0
     t = tmin + (tmax - tmin) * rng.random()
@@ -219,26 +378,26 @@ def _cone_col(i0, c, W, cyclic):
 
 
 @numba.njit(cache=True)
-def coordinate_step(mask, ul, ur, cyclic, slopes, lam, z0, i0, rng, p, q1, q2, s1, s2, dp, d1, d2, e1, e2):
+def coordinate_step(mask, ul, ur, cyclic, coef, lam, z0, i0, rng, p, q1, q2, s1, s2, dp, d1, d2, e1, e2):
     """Coordinate hit-and-run on bead ``(z0, i0)``; returns the chord length.
 
-    ``du = 1`` at that bead: its own ``dp = 1``, ``ds1 = 1/2, ds2 = -1/2`` (its ``q``
-    do not change), below it ``dp = lam dC`` (see :func:`run_chain`); the response below it lives in its downstream cone, rows
-    ``z0 + j`` and columns ``i0 - j .. i0`` (lower-right of ``(z, i)`` is
-    ``(z+1, i)``, lower-left ``(z+1, i-1)``).  The response arrays must be zero on
-    entry; they are zero again on exit.
+    ``du = 1`` at that bead: its own ``dp = 1``, ``ds1 = 1/2, ds2 = -1/2``,
+    ``dq1 = kappa, dq2 = -kappa`` (0 on the regular lattice); below it
+    ``dp = lam dC`` (see :func:`run_chain`).  The response below it lives in its
+    downstream cone, rows ``z0 + j`` and columns ``i0 - j .. i0`` (lower-right of
+    ``(z, i)`` is ``(z+1, i)``, lower-left ``(z+1, i-1)``).  The response arrays must
+    be zero on entry; they are zero again on exit.
     """
-    a1, b1, a2, b2 = slopes[0], slopes[1], slopes[2], slopes[3]
     D, W = mask.shape
     tmin = -math.inf
     tmax = math.inf
-    d1[z0, i0] = 0.0
-    d2[z0, i0] = 0.0
+    k0, k1 = _shift(coef, z0, i0, 0.0, 0.0, 1.0)
+    d1[z0, i0] = k0
+    d2[z0, i0] = k1
     dp[z0, i0] = 1.0
     e1[z0, i0] = 0.5
     e2[z0, i0] = -0.5
-    tmin, tmax = _bead_bounds(q1[z0, i0], q2[z0, i0], s1[z0, i0], s2[z0, i0], 0.0, 0.0, 0.5, -0.5,
-                              a1, b1, a2, b2, tmin, tmax)
+    tmin, tmax = _bounds_at(coef, z0, i0, q1, q2, s1, s2, k0, k1, 0.5, -0.5, tmin, tmax)
     for z in range(z0 + 1, D):
         j = z - z0
         n = j + 1 if j + 1 < W else W
@@ -250,25 +409,26 @@ def coordinate_step(mask, ul, ur, cyclic, slopes, lam, z0, i0, rng, p, q1, q2, s
                 continue
             dQ1 = 0.0
             dQ2 = 0.0
-            dSig = 0.0
+            dS1 = 0.0
+            dS2 = 0.0
             a = ul[z, i]
             if a >= 0:
                 dQ1 = d1[z - 1, a]
-                dSig += e1[z - 1, a]
+                dS1 = e1[z - 1, a]
             b = ur[z, i]
             if b >= 0:
                 dQ2 = d2[z - 1, b]
-                dSig += e2[z - 1, b]
-            v1, v2 = vertex_charges(dQ1, dQ2, dSig, 0.0)
+                dS2 = e2[z - 1, b]
+            v1, v2 = _base(coef, z, i, dQ1, dQ2, dS1, dS2, 0.0)
             x = lam * (v1 + v2)
             dp[z, i] = x
-            y1, y2 = vertex_split(dSig, x)
+            y1, y2 = vertex_split(dS1 + dS2, x)
+            v1, v2 = _shift(coef, z, i, v1, v2, x)
             d1[z, i] = v1
             d2[z, i] = v2
             e1[z, i] = y1
             e2[z, i] = y2
-            tmin, tmax = _bead_bounds(q1[z, i], q2[z, i], s1[z, i], s2[z, i], v1, v2, y1, y2,
-                                      a1, b1, a2, b2, tmin, tmax)
+            tmin, tmax = _bounds_at(coef, z, i, q1, q2, s1, s2, v1, v2, y1, y2, tmin, tmax)
     ok = tmax > tmin and math.isfinite(tmax - tmin)
     t = 0.0
     if ok:
@@ -294,12 +454,14 @@ def coordinate_step(mask, ul, ur, cyclic, slopes, lam, z0, i0, rng, p, q1, q2, s
 
 
 @numba.njit(cache=True)
-def run_chain(mask, ul, ur, cyclic, lid, w, slopes, scale, lam, beads_z, beads_i, kind, rng,
+def run_chain(mask, ul, ur, cyclic, lid, w, coef, scale, lam, beads_z, beads_i, kind, rng,
               p, n_burn, n_keep, thin, refresh, out_p):
     """Run one chain from ``p`` (modified in place); store every ``thin``-th ``p`` after burn-in.
 
     Parameters
     ----------
+    coef : float array ``(depth, width, N_COEF)``
+        Per-bead coefficients of eq. (5) and cone slopes (:func:`bead_coefficients`).
     scale : float array ``(depth, width)``
         Scale of each bead's component of a full direction (0: bead held fixed).
     lam : float
@@ -334,7 +496,7 @@ def run_chain(mask, ul, ur, cyclic, lid, w, slopes, scale, lam, beads_z, beads_i
     e1 = np.zeros((D, W))
     e2 = np.zeros((D, W))
     dp = np.zeros((D, W))
-    forward(mask, ul, ur, lid, w, p, q1, q2, s1, s2)
+    forward(mask, ul, ur, lid, w, coef, p, q1, q2, s1, s2)
     nb = beads_z.shape[0]
     total = n_burn + n_keep * thin
     stuck = 0
@@ -342,7 +504,7 @@ def run_chain(mask, ul, ur, cyclic, lid, w, slopes, scale, lam, beads_z, beads_i
     for step in range(total):
         full = kind == HITRUN or (kind == MIXED and rng.random() * nb < 1.0)
         if full:
-            L = hitrun_step(mask, ul, ur, slopes, scale, lam, rng, p, q1, q2, s1, s2, dp, d1, d2, e1, e2)
+            L = hitrun_step(mask, ul, ur, coef, scale, lam, rng, p, q1, q2, s1, s2, dp, d1, d2, e1, e2)
             # hitrun_step leaves (d, e) filled: clear them for the coordinate kernel
             if kind == MIXED:
                 dp[:] = 0.0
@@ -354,12 +516,12 @@ def run_chain(mask, ul, ur, cyclic, lid, w, slopes, scale, lam, beads_z, beads_i
             k = int(rng.random() * nb)
             if k >= nb:
                 k = nb - 1
-            L = coordinate_step(mask, ul, ur, cyclic, slopes, lam, beads_z[k], beads_i[k], rng,
+            L = coordinate_step(mask, ul, ur, cyclic, coef, lam, beads_z[k], beads_i[k], rng,
                                 p, q1, q2, s1, s2, dp, d1, d2, e1, e2)
         if L <= 0.0:
             stuck += 1
         if (step + 1) % refresh == 0:
-            forward(mask, ul, ur, lid, w, p, q1, q2, s1, s2)
+            forward(mask, ul, ur, lid, w, coef, p, q1, q2, s1, s2)
         if step >= n_burn and (step - n_burn + 1) % thin == 0:
             out_p[kept] = p
             kept += 1

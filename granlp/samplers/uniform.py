@@ -29,6 +29,58 @@ diverge exponentially.  On a 15 x 50 slab at ``mu = 0.4`` this multiplied the ES
 per second of the charges by about 10 (also for hopsy's sampler given the same
 coordinates).  ``compensation=0`` gives plain ``p``.
 
+Geometric disorder (per-contact angles)
+---------------------------------------
+With per-contact angles (``slab(..., disorder=d)``, ``docs/disorder.md``) a bead's
+vertical forces depend on its own ``p``: ``q1 = v1 + kappa p``, ``q2 = v2 - kappa p``
+(:func:`granlp.equations.vertex_coefficients`), with ``v1, v2`` affine in what it
+receives, and every cone has its own slopes (``Problem.bead_slopes``).  The sampler
+handles this with the same moves and the same coordinates; why it stays exactly
+uniform:
+
+1. The map ``p -> (q, s)`` is still affine (each bead's forces are affine in its
+   ``p`` and in what it receives), so the networks form a convex polytope ``P`` in
+   ``p`` and the flat measure is uniform on it.
+2. The shear is still volume-preserving.  The charge a bead *receives*,
+   ``C = Q1 + Q2``, depends only on the ``p`` of beads strictly above it: a bead's own
+   ``p`` changes how it splits its charge (``q1 - q2``, through ``kappa``) and its
+   horizontal forces, but not what it passes down in total (``q1 + q2 = C + w``: the
+   ``kappa`` terms cancel).  Hence ``p_b = u_b + lambda C_b(p above b)`` is, in layer
+   order, an affine map with a unit lower-triangular matrix: ``det T = 1``, and
+   uniform in ``u`` on ``T^-1 P`` is uniform in ``p`` on ``P``.  A move of ``u_b``
+   still changes the forces only in ``b``'s downstream cone (the ``kappa`` change of
+   its own ``q`` goes to its two lower neighbours, which are in the cone).
+3. Each step is an exact Gibbs update of the uniform law along a line.  The line is
+   ``p + t T e_b`` (coordinate moves; ``b`` picked uniformly, independently of the
+   state) or ``p + t T (scale * xi)`` (full moves, ``xi ~ N(0, 1)``, a law symmetric
+   under ``xi -> -xi``).  Every contact law at every bead is affine in ``t``,
+   ``g0 + t g1 >= 0``, with ``g1`` from the same layer recursion applied to the
+   direction (:mod:`granlp.samplers._hitrun`), so the allowed ``t`` are exactly the
+   interval ``[tmin, tmax]`` (a constraint is skipped only when
+   ``g0 >= |g1| max(-tmin, tmax)``, i.e. when it cannot shorten the chord), and
+   ``t`` is drawn uniformly on it.  The transition density on the line is
+   ``1 / (tmax - tmin)``, symmetric in the two end points, so each move is
+   reversible with respect to the uniform law on ``P``, and so is any
+   state-independent mixture of moves (``mixed``).  On a full-dimensional bounded
+   convex polytope coordinate and full hit-and-run are irreducible and aperiodic
+   (Smith 1984), so the chains converge to that law.
+
+No part of this used ``kappa = 0`` or equal slopes: the regular lattice is the
+special case, and there the chains are bit for bit those of the code before
+disorder was supported (``tests/test_uniform_disorder.py`` compares with stored
+runs).  The kernels are written once; the bead's physics is read through three
+accessors (:mod:`granlp.samplers._hitrun`) that numba compiles either with the
+regular lattice's constants (eq. 5 with ``t = tan 60``, one set of slopes: the
+speed of the regular case is unchanged) or with the per-bead coefficient array
+(about 20 % slower per step; on a regular lattice it too reproduces the stored
+chains bit for bit).
+
+The shear ``lambda = 1/(2 tan 60)`` is kept: measured on a 201 x 120 slab at
+``mu = 0.4`` (``python scripts/bench_uniform.py --response --disorder d``), the
+largest ``|dC|`` at depth 100 after a unit move is 0.023, 0.023, 0.024, 0.025 for
+``d = 0, 1, 3, 5`` degrees (and 3.2, 3.0, 2.6, 2.2 for ``lambda = 0``): the response
+still decays like ``1 / depth``, the disorder hardly changes it.
+
 Moves
 -----
 ``direction="coordinate"`` (default)
@@ -72,7 +124,11 @@ interval, so it is inside the polytope with probability one), moved a fraction
 different (overdispersed) points, as R-hat requires.  ``start="centre"``: every
 chain starts from the frictionless network (``s1 = q1 / t``, ``s2 = -q2 / t``,
 ``p = C / t``: each diagonal carries its charge straight down), strictly inside the
-polytope whenever ``mu > 0`` and every bead carries a charge (``w > 0``).
+polytope whenever ``mu > 0`` and every bead carries a charge (``w > 0``).  With
+per-contact angles the frictionless network is the piling's unique ``mu = 0``
+network (:func:`frictionless_p`), inside whenever all its ``q > 0``; where it would
+need a pulling contact (large disorder, deep pilings) it is outside, and the
+builder start then uses the builder's network unmoved.
 ``start="lp"``: a Chebyshev-like centre from a dense LP (:meth:`UniformSampler.lp_centre`,
 small problems).  ``start="auto"`` (default): the first of builder, centre, lp that
 gives a strictly interior point (recorded per chain in ``diagnostics["starts"]``).
@@ -104,7 +160,7 @@ import warnings
 import numpy as np
 
 from ..diagnostics import summarize
-from ..equations import TAN
+from ..equations import N_VCOEF, TAN, vertex_coefficients
 from ..errors import BuilderStalledError, InvalidParameterError
 from ..check import verify
 from ..network import Networks, cascade
@@ -129,18 +185,35 @@ class ConvergenceWarning(UserWarning):
 
 
 def frictionless_p(geometry):
-    """``p`` of the frictionless network (each diagonal carries its charge straight down).
+    """``p`` of the frictionless (``mu = 0``) network of the piling.
 
+    On the regular lattice each diagonal carries its charge straight down:
     ``q1 = Q1 + w/2``, ``q2 = Q2 + w/2``, ``s1 = q1/t``, ``s2 = -q2/t``, hence
-    ``p = s1 - s2 = C / t`` with ``C = q1 + q2`` (MODEL.md; inside every cone).
+    ``p = s1 - s2 = C / t`` with ``C = q1 + q2`` (MODEL.md; inside every cone), in
+    closed form.  With per-contact angles (geometric disorder) the frictionless
+    network is still unique but mixes the charges (``docs/disorder.md``); it is
+    computed layer by layer (:func:`granlp.samplers._hitrun.frictionless_kernel`:
+    every contact force normal), and deep enough it may need a pulling contact
+    (some ``q < 0``): it is then not a network, and the sampler does not start from
+    it.
 
     Returns
     -------
     numpy.ndarray, shape (depth, width)
     """
     w = geometry.weight
-    q1, q2 = cascade(geometry, lambda z, Q1, Q2: (Q1 + 0.5 * w, Q2 + 0.5 * w))
-    return (q1 + q2) / TAN
+    if geometry.regular:
+        q1, q2 = cascade(geometry, lambda z, Q1, Q2: (Q1 + 0.5 * w, Q2 + 0.5 * w))
+        return (q1 + q2) / TAN
+    mask = np.ascontiguousarray(geometry.mask)
+    coef = np.zeros(mask.shape + (H.N_COEF,))
+    coef[..., :N_VCOEF] = vertex_coefficients(*geometry.contact_angles())
+    cot1 = np.ascontiguousarray(1.0 / np.tan(geometry.theta1))
+    p = np.zeros(mask.shape)
+    out = [np.zeros(mask.shape) for _ in range(4)]
+    H.frictionless_kernel(mask, np.ascontiguousarray(geometry.upper_left), np.ascontiguousarray(geometry.upper_right),
+                          np.ascontiguousarray(geometry.lid, dtype=float), float(w), coef, cot1, p, *out)
+    return p
 
 
 def free_parameters(networks):
@@ -166,9 +239,11 @@ def halfspaces(problem):
     ul, ur = np.ascontiguousarray(g.upper_left), np.ascontiguousarray(g.upper_right)
     lid = np.ascontiguousarray(g.lid, dtype=float)
     zeros_lid = np.zeros_like(lid)
-    a1, b1, a2, b2 = problem.slopes
+    coef = H.bead_coefficients(problem)
     idx = np.flatnonzero(mask.ravel())
     N = idx.size
+
+    a1, b1, a2, b2 = (problem.bead_slopes[..., j].ravel()[idx] for j in range(4))
 
     def rows(q1, q2, s1, s2):
         q1, q2, s1, s2 = (x.ravel()[idx] for x in (q1, q2, s1, s2))
@@ -176,13 +251,13 @@ def halfspaces(problem):
         return np.stack([s1 - a1 * q1, b1 * q1 - s1, s2 - a2 * q2, b2 * q2 - s2, q1, q2], axis=1).ravel()
 
     out = [np.zeros(mask.shape) for _ in range(4)]
-    H.forward(mask, ul, ur, lid, float(g.weight), np.zeros(mask.shape), *out)
+    H.forward(mask, ul, ur, lid, float(g.weight), coef, np.zeros(mask.shape), *out)
     r0 = rows(*out)
     M = np.zeros((6 * N, N))
     for k, flat in enumerate(idx):
         e = np.zeros(mask.size)
         e[flat] = 1.0
-        H.forward(mask, ul, ur, zeros_lid, 0.0, e.reshape(mask.shape), *out)
+        H.forward(mask, ul, ur, zeros_lid, 0.0, coef, e.reshape(mask.shape), *out)
         M[:, k] = rows(*out)
     # r0 + M p >= 0  <=>  -M p <= r0
     return -M, r0
@@ -237,7 +312,6 @@ class UniformSampler(Sampler):
                  start="auto", refresh=None, beads=None, f_bins=None, rhat_warn=1.01,
                  compensation=DEFAULT_COMPENSATION):
         super().__init__(problem)
-        problem.require_regular("the uniform sampler")
         self.compensation = float(compensation)
         if direction not in DIRECTIONS:
             raise InvalidParameterError(f"direction must be one of {tuple(DIRECTIONS)}, got {direction!r}")
@@ -277,7 +351,7 @@ class UniformSampler(Sampler):
         self._static = (np.ascontiguousarray(g.mask), np.ascontiguousarray(g.upper_left),
                         np.ascontiguousarray(g.upper_right), bool(g.cyclic),
                         np.ascontiguousarray(g.lid, dtype=float), float(g.weight),
-                        np.ascontiguousarray(problem.slopes, dtype=float))
+                        H.bead_coefficients(problem))
         self.diagnostics = None
 
     # -- options / CLI ------------------------------------------------------------
@@ -311,9 +385,9 @@ class UniformSampler(Sampler):
     # -- machinery ------------------------------------------------------------------
     def forces(self, p):
         """Forces ``(q1, q2, s1, s2)`` of the network with free parameters ``p`` (depth, width)."""
-        mask, ul, ur, _, lid, w, _ = self._static
+        mask, ul, ur, _, lid, w, coef = self._static
         out = [np.zeros(mask.shape) for _ in range(4)]
-        H.forward(mask, ul, ur, lid, w, np.ascontiguousarray(p, dtype=float), *out)
+        H.forward(mask, ul, ur, lid, w, coef, np.ascontiguousarray(p, dtype=float), *out)
         return tuple(out)
 
     def _scale(self, free):
@@ -382,7 +456,7 @@ class UniformSampler(Sampler):
         q = self.forces(p)
         if self.problem.law.mu == 0 or not self._free.any():
             return True
-        return H.min_slack(self._free, self.problem.slopes, *q) > 0
+        return H.min_slack(self._free, self._static[6], *q) > 0
 
     def start_point(self, rng):
         """The starting ``p`` of one chain and how it was found (module docstring, "Start").
@@ -405,11 +479,17 @@ class UniformSampler(Sampler):
                 from .sequential import SequentialBuilder
 
                 try:
-                    p = SequentialBuilder(self.problem).build(rng)[4]
+                    raw = SequentialBuilder(self.problem).build(rng)[4]
                 except BuilderStalledError as e:
                     tried.append(f"builder: {str(e).split(';')[0]}")
                     continue
-                p = 0.9 * p + 0.1 * self._p_centre
+                p = 0.9 * raw + 0.1 * self._p_centre
+                if not self._interior(p) and self._interior(raw):
+                    # the frictionless point is outside (a disordered piling whose mu = 0
+                    # network would need a pulling contact): start from the builder's own
+                    # network.  On the regular lattice the centre is in the closed
+                    # polytope, so this never happens when the builder's point is inside.
+                    p = raw
             if self._interior(p):
                 return p, how
             tried.append(f"{how}: not strictly inside the polytope")
@@ -419,7 +499,7 @@ class UniformSampler(Sampler):
         """Run one chain from its SeedSequence; returns (p states, stuck steps, wall s, CPU s, start)."""
         s_start, s_moves = c_ss.spawn(2)
         p0, how = self.start_point(np.random.default_rng(s_start))
-        mask, ul, ur, cyclic, lid, w, slopes = self._static
+        mask, ul, ur, cyclic, lid, w, coef = self._static
         free = self._free
         bz, bi = np.nonzero(free)
         bz = np.ascontiguousarray(bz, dtype=np.int64)
@@ -431,7 +511,7 @@ class UniformSampler(Sampler):
         rng = np.random.default_rng(s_moves)
         p = np.ascontiguousarray(p0, dtype=float)
         t0, c0 = time.perf_counter(), time.process_time()
-        stuck = H.run_chain(mask, ul, ur, cyclic, lid, w, slopes, self._scale(free), self.compensation, bz, bi,
+        stuck = H.run_chain(mask, ul, ur, cyclic, lid, w, coef, self._scale(free), self.compensation, bz, bi,
                             DIRECTIONS[self.direction], rng, p, self.burn_in, n_keep, self.thin,
                             self.refresh, out)
         return out, int(stuck), time.perf_counter() - t0, time.process_time() - c0, how
