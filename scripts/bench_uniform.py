@@ -11,7 +11,9 @@ one) for the same number of steps; ESS is the smallest bulk ESS over the diagnos
 quantities (``C`` at the middle bead of the quarter-depth, middle and bottom layers;
 the P(f) bins of the bottom half), divided by the CPU time of the sampling (compilation
 excluded; CPU rather than wall time because the machine may be shared: wall time
-is printed too).  R-hat is the largest rank-normalised split R-hat.
+is printed too).  R-hat is the largest rank-normalised split R-hat.  ``--disorder D``
+runs the same on a piling with per-contact angles (uniform in ``[60 - D, 60 + D]``
+degrees, ``--disorder-seed``), where the kernels run in their per-bead form.
 
 The machine may be shared: timings can be perturbed by other jobs (run twice).
 

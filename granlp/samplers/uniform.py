@@ -517,18 +517,26 @@ class UniformSampler(Sampler):
         return out, int(stuck), time.perf_counter() - t0, time.process_time() - c0, how
 
     def _warm(self):
-        """Compile the kernels outside the timed region (numba cache makes it cheap)."""
-        if getattr(UniformSampler, "_warmed", False):
+        """Compile the kernels outside the timed region (numba cache makes it cheap).
+
+        The kernels exist in two compiled forms (module docstring, "Geometric
+        disorder"): the regular lattice's, and the per-bead one, warmed only for a
+        disordered problem.
+        """
+        kind = "regular" if self._static[6].ndim == 1 else "general"
+        warmed = UniformSampler.__dict__.get("_warmed_kinds", set())
+        if kind in warmed:
             return
         from ..geometry import slab
         from ..problem import Problem
 
-        tiny = UniformSampler(Problem.create(slab(2, 2), 0.3), chains=1, thin=2, burn_in=0, direction="mixed",
+        g = slab(2, 2) if kind == "regular" else slab(2, 2, disorder=1.0, disorder_seed=0)
+        tiny = UniformSampler(Problem.create(g, 0.3), chains=1, thin=2, burn_in=0, direction="mixed",
                               start="centre")
         for d in DIRECTIONS:
             tiny.direction = d
             tiny._chain(np.random.SeedSequence(0), 1)
-        UniformSampler._warmed = True
+        UniformSampler._warmed_kinds = warmed | {kind}
 
     def run(self, count, seed=None, progress=False):
         """Run the chains and return ``count`` verified networks (module docstring).
