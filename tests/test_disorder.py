@@ -248,11 +248,11 @@ def test_file_round_trip_with_angles_and_old_files_mean_60_degrees(tmp_path, dis
     assert not gl.check(tmp_path / "stripped.npz").ok
 
 
-def test_exact_and_uniform_refuse_per_contact_angles(disordered):
+def test_exact_refuses_per_contact_angles(disordered):
+    # the uniform sampler takes them (tests/test_uniform_disorder.py); the exact one not yet
     pb = gl.Problem.create(disordered, 0.3)
-    for cls in (gl.ExactSampler, gl.UniformSampler):
-        with pytest.raises(InvalidParameterError, match="not yet supported for per-contact angles"):
-            cls(pb)
+    with pytest.raises(InvalidParameterError, match="not yet supported for per-contact angles"):
+        gl.ExactSampler(pb)
 
 
 def test_cli_disorder(tmp_path):
