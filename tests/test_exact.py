@@ -348,3 +348,129 @@ def test_certify_fewer_dead_ends_than_one_layer():
         counts[method] = sum(s.build(np.random.default_rng([4, k]))[-1]["dead_ends"] for k in range(6))
     assert counts["propagate"] >= 3
     assert counts["certify"] < counts["propagate"]
+
+
+# -- fallback="exact": the whole-network conditional interval, lazily -----------------
+
+def _dead_end_prefix():
+    """A seeded 15 x 30 slab under a lid of 100 at mu = 0.2, with a rejected draw.
+
+    Returns the sampler, the network, its visiting order and the rejection
+    ``(t, z, i, x)``: draw ``t`` (bead ``(z, i)``, proposal ``x``) was found outside its
+    whole-network interval.  The lid makes the top carry the load of a deep layer.
+    """
+    pb = gl.Problem.create(gl.slab(15, 30, lid=100.0), 0.2)
+    s = ExactSampler(pb, fallback="exact")
+    ss = np.random.SeedSequence(3).spawn(1)[0]
+    net = s.draw(ss)
+    assert s.last_rejections, "the seeded network met no dead end"
+    start, direction = ExactSampler.visiting_order(ss, 30, 15)
+    return pb, s, net, start, direction, s.last_rejections[0]
+
+
+def _whole_interval(pb, s, net, start, direction, t):
+    """LP (Clarabel, verified) interval of draw ``t`` given the draws before it."""
+    orders, cum = s._orders(start, direction)
+    z = int(np.searchsorted(cum, t, side="right") - 1)
+    fixed = np.zeros(pb.shape, dtype=bool)
+    fixed[:z] = True
+    fixed[z, orders[z][: t - cum[z]]] = True
+    lp = gl.LinearProgram(pb, backend="clarabel")
+    lp.fix_beads(fixed, (net.q1[0], net.q2[0], net.s1[0], net.s2[0]))
+    return lp.bead_range(z, orders[z][t - cum[z]], "p")
+
+
+def test_exact_fallback_rejects_only_draws_outside_the_whole_network_interval():
+    pb, s, net, start, direction, (t, z, i, x) = _dead_end_prefix()
+    lo, hi = _whole_interval(pb, s, net, start, direction, t)
+    width = hi - lo
+    assert width > 0.1
+    # the rejected proposal lies outside the exact interval (by far more than LP round-off)
+    assert x < lo - 1e-6 * width or x > hi + 1e-6 * width
+    # the kept value lies inside it
+    p = net.s1[0][z, i] - net.s2[0][z, i]
+    assert lo - 1e-7 * width <= p <= hi + 1e-7 * width
+    eff = {k: int(v[0]) for k, v in net.effort.items() if k != "lp_seconds"}
+    assert eff["rejections"] == len(s.last_rejections) >= 1
+    assert eff["dead_ends"] >= 1 and eff["membership_tests"] >= eff["rejections"]
+    assert eff["fallbacks"] == 0 and eff["undone_layers"] == 0
+
+
+def test_exact_fallback_conditional_law_is_uniform_on_the_exact_interval():
+    """Redraw the rest from a prefix whose next bead's window interval is too wide.
+
+    Under the exact sequential measure, draw ``t`` is uniform on its whole-network
+    interval ``I`` (Clarabel LP).  2000 completions from the same prefix: every value in
+    ``I``, and Kolmogorov-Smirnov against uniform on ``I`` at significance 1e-3
+    (seeded).  A sampler drawing uniformly in the window interval would put the
+    rejected proposal's side outside ``I``.
+    """
+    from scipy import stats
+
+    pb, s, net, start, direction, (t, z, i, x) = _dead_end_prefix()
+    lo, hi = _whole_interval(pb, s, net, start, direction, t)
+    vals = np.array([out.s1[0][z, i] - out.s2[0][z, i]
+                     for out in (s.complete(net, start, direction, t, ss)
+                                 for ss in np.random.SeedSequence(9).spawn(2000))])
+    u = (vals - lo) / (hi - lo)
+    assert u.min() > -1e-7 and u.max() < 1 + 1e-7
+    assert stats.kstest(np.clip(u, 0, 1), "uniform").pvalue > 1e-3
+    # and the histogram reaches both ends of I (not confined to a shrunk part of it)
+    assert u.min() < 0.01 and u.max() > 0.99
+
+
+def test_exact_fallback_is_the_default_and_reproducible():
+    pb = gl.Problem.create(gl.slab(15, 60, lid=100.0), 0.2)
+    s = ExactSampler(pb)
+    assert s.fallback == "exact" and ExactSampler(pb, method="certify").fallback == "certify"
+    a = s.run(3, seed=5)
+    b = ExactSampler(pb).run(3, seed=5)
+    assert np.array_equal(a.s1, b.s1) and np.array_equal(a.q2, b.q2)
+    assert int(np.sum(a.effort["dead_ends"])) >= 1  # the lazy tests were exercised
+    assert np.all(a.effort["fallbacks"] == 0) and np.all(a.effort["undone_layers"] == 0)
+
+
+def test_exact_fallback_input_errors():
+    pb = gl.Problem.create(gl.slab(6, 8), 0.3)
+    with pytest.raises(InvalidParameterError, match="fallback='exact' works with method='propagate'"):
+        ExactSampler(pb, method="certify", fallback="exact")
+    s = ExactSampler(pb)
+    net = s.draw(1)
+    st, dr = ExactSampler.visiting_order(1, 8, 6)
+    for bad in (-1, 48, 2.5, True):
+        with pytest.raises(InvalidParameterError, match="t must be an integer"):
+            s.complete(net, st, dr, bad)
+    with pytest.raises(InvalidParameterError, match="needs fallback='exact'"):
+        ExactSampler(pb, fallback="redraw").complete(net, st, dr, 3)
+    # keeping everything but the last draw: the last bead is redrawn inside its interval
+    out = s.complete(net, st, dr, 47, seed=2)
+    assert np.array_equal(out.s1[0][:7], net.s1[0][:7])
+
+
+@pytest.mark.parametrize("mu,count", [(0.2, 100), (0.4, 100), (0.6, 1000)])
+def test_exact_fallback_seeded_ensemble(mu, count):
+    """Issue 4's ensemble, default-size part (the 1000-network runs at mu = 0.2, 0.4 are slow).
+
+    15 x 200 slabs: every network complete and verified by the shared checker, no
+    fallback that changes the measure and no kept draw undone; the window's dead ends
+    are resolved by rejections (at mu = 0.6 there is none).
+    """
+    pb = gl.Problem.create(gl.slab(15, 200), mu)
+    nets = ExactSampler(pb).run(count, seed=2026)
+    assert len(nets) == count
+    assert np.all(nets.effort["fallbacks"] == 0) and np.all(nets.effort["undone_layers"] == 0)
+    assert np.array_equal(nets.effort["rejections"], nets.effort["dead_ends"])
+    if mu == 0.6:
+        assert int(np.sum(nets.effort["dead_ends"])) == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mu", [0.2, 0.4, 0.6])
+def test_exact_fallback_seeded_ensemble_1000(mu):
+    """Issue 4's ensemble in full: 1000 networks of 15 x 200 by the exact measure."""
+    pb = gl.Problem.create(gl.slab(15, 200), mu)
+    nets = ExactSampler(pb).run(1000, seed=2026)
+    assert len(nets) == 1000
+    assert np.all(nets.effort["fallbacks"] == 0) and np.all(nets.effort["undone_layers"] == 0)
+    print(f"mu={mu}: window dead ends {int(np.sum(nets.effort['dead_ends']))}, rejections "
+          f"{int(np.sum(nets.effort['rejections']))}, whole-network LPs {int(np.sum(nets.effort['lp_whole']))}")

@@ -208,7 +208,7 @@ def propagate_rows(indptr, indices, data, row_lo, row_hi, rows, cl, cu, free, ma
 @numba.njit(cache=True)
 def window_kernel(mask, cyclic, ul, ur, lid, w, slopes, start, direction, rng, z0, z1, rtol,
                   K, indptr, indices, data, row_lo, row_hi, cl0, cu0, bead_index, n_beads,
-                  max_sweeps, replay, q1, q2, s1, s2, p, plo, phi, effort):
+                  max_sweeps, replay, resume_k, ovr_lo, ovr_hi, q1, q2, s1, s2, p, plo, phi, effort):
     """Draw layers ``z0 .. z1-1``, each ``p`` uniform in its window-``K`` interval.
 
     ``K = 1``: the exact one-layer window (module docstring), O(width) per layer.
@@ -224,6 +224,10 @@ def window_kernel(mask, cyclic, ul, ur, lid, w, slopes, start, direction, rng, z
     ``start[z]`` and goes in ``direction[z]`` (+1 or -1), round the layer.  With
     ``replay`` true nothing is drawn: each bead takes the ``p`` already in ``p`` (a
     given history), and ``plo, phi`` receive the intervals along that history.
+    In layer ``z0`` the first ``resume_k`` beads of the visiting order are replayed
+    from ``p`` the same way, and the next one is drawn in its interval intersected
+    with ``[ovr_lo, ovr_hi]`` (a redraw after a rejection; ``resume_k = 0`` and an
+    infinite override draw layer ``z0`` afresh).
 
     Returns
     -------
@@ -369,6 +373,7 @@ def window_kernel(mask, cyclic, ul, ur, lid, w, slopes, start, direction, rng, z
         first = True
         pinned = -1
         kk = -1
+        nvis = 0
         step = direction[z]
         i_vis = start[z] - step
         while True:
@@ -533,9 +538,15 @@ def window_kernel(mask, cyclic, ul, ur, lid, w, slopes, start, direction, rng, z
                 continue
             lo = L[i]
             hi = U[i]
+            nvis += 1
+            if z == z0 and nvis - 1 == resume_k:
+                if ovr_lo > lo:
+                    lo = ovr_lo
+                if ovr_hi < hi:
+                    hi = ovr_hi
             plo[z, i] = lo
             phi[z, i] = hi
-            if replay:
+            if replay or (z == z0 and nvis - 1 < resume_k):
                 pv = p[z, i]
                 if pv < lo - tol or pv > hi + tol:
                     # the history leaves this window's interval
@@ -543,12 +554,13 @@ def window_kernel(mask, cyclic, ul, ur, lid, w, slopes, start, direction, rng, z
                     return z, DEAD_END
             elif hi > lo:
                 pv = lo + (hi - lo) * rng.random()
+                effort[0] += 1
             else:
                 pv = 0.5 * (lo + hi)
+                effort[0] += 1
             p[z, i] = pv
             L[i] = pv
             U[i] = pv
-            effort[0] += 1
             pinned = i
         for i in range(W):
             if mask[z, i]:

@@ -45,7 +45,23 @@ was drawn inside its interval: it happens with a finite window (the interval is
 exact only for that window; measured in ``docs/exact.md``: with ``K = 1`` about 34
 per 15 x 1000 network at mu = 0.2, 12 at mu = 0.4, none at mu = 0.6).  What then:
 
-``fallback="certify"`` (default)
+``fallback="exact"`` (default with ``method="propagate"``)
+    exact rejection sampling with lazy membership tests, so that every kept ``p``
+    is uniform on its *whole-network* conditional interval ``I`` (the sequential
+    exact measure of issue 4).  Each value is a proposal, uniform in its window
+    interval (which contains ``I``); it is kept iff it lies in ``I``.  A complete
+    network proves all its draws in their ``I``.  At a dead end the first draw
+    outside its ``I`` is located by membership tests on prefixes (galloping back,
+    then bisection; a test is proved true by a completion, built by propagation
+    with an auxiliary random stream, and false by an infeasible window LP; the
+    whole remaining network by Clarabel when neither settles it) and rejected: the
+    interval it may be redrawn from shrinks to the side of a value known to lie in
+    ``I`` (slice-sampling shrinkage; ``I`` is an interval, so it is kept whole),
+    the proposals after it are discarded, and drawing goes on from there.  Each
+    decision depends only on the proposal and the draws before it, so the value
+    finally kept is uniform on ``I``.  No kept draw is ever undone; the
+    discarded proposals are counted (``rejections``, ``discarded_layers``);
+``fallback="certify"`` (default with ``method="certify"``)
     redraw the layer above with the exact two-layer window (as ``method="certify"``,
     one layer): its draws leave the dead-end layer a feasible one-layer system.  If
     that layer has no two-layer completion either, continue as ``"lp"``;
@@ -61,7 +77,12 @@ per 15 x 1000 network at mu = 0.2, 12 at mu = 0.4, none at mu = 0.6).  What then
     raise :class:`~granlp.BuilderStalledError`.
 
 Every dead end, fallback and undone layer is counted in the effort record; with
-``method="lp"`` and ``lp_window=None`` there is none by construction.
+``method="lp"`` and ``lp_window=None`` there is none by construction.  With
+``fallback="exact"`` the dead ends of the window are only the occasions of
+membership tests: ``fallbacks`` and ``undone_layers`` stay 0, and the record adds
+``rejections``, ``discarded_layers``, ``membership_tests``, ``witnesses`` (tests
+proved by a completion), ``lp_witnesses`` and ``lp_whole`` (tests that needed the
+whole remaining network) and ``witness_draws``.
 
 Effort record (per network): ``draws``, ``sweeps`` (full relaxation laps of the
 chain plus row-propagation sweeps), ``steps`` (incremental propagation steps),
@@ -86,13 +107,13 @@ from ..equations import p_interval, vertex_charges, vertex_split
 from ..errors import BuilderStalledError, InvalidParameterError, SolverError
 from ..lp.formulation import Formulation
 from ..lp.highs import new_highs
-from ._propagate import CERT_EFFORT_FIELDS, DEAD_END, EFFORT_FIELDS, NEED_LP, certify_kernel, window_kernel
+from ._propagate import CERT_EFFORT_FIELDS, DEAD_END, EFFORT_FIELDS, NEED_LP, OK, certify_kernel, window_kernel
 from .base import Sampler
 
 __all__ = ["ExactSampler", "WindowLP", "METHODS", "FALLBACKS"]
 
 METHODS = ("propagate", "certify", "lp")
-FALLBACKS = ("lp", "certify", "redraw", "raise")
+FALLBACKS = ("exact", "lp", "certify", "redraw", "raise")
 
 
 class WindowLP:
@@ -215,6 +236,18 @@ class WindowLP:
         self._h.changeObjectiveSense(self._hs.ObjSense.kMinimize)
         return self._run()
 
+    def unfix(self, z, i):
+        """Release bead ``(z, i)``'s horizontal forces to their bounds of the formulation."""
+        for j in (2, 3):
+            c = self._c(z, i, j)
+            self._h.changeColBounds(c, self._lo_c[c], self._hi_c[c])
+
+    def p_value(self, z, i):
+        """``p = s1 - s2`` of bead ``(z, i)`` in the last solution (physical units)."""
+        x = self._h.getSolution().col_value
+        c1, c2 = self._c(z, i, 2), self._c(z, i, 3)
+        return x[c1] * self._d[c1] - x[c2] * self._d[c2]
+
     def p_range(self, z, i):
         """``(min, max)`` of ``p = s1 - s2`` of bead ``(z, i)`` over the window, or None if infeasible."""
         c1, c2 = self._c(z, i, 2), self._c(z, i, 3)
@@ -244,11 +277,14 @@ class ExactSampler(Sampler):
     lp_window : int or None
         Layers below the current one in the LP of ``method="lp"`` (None: the whole
         remaining network, the exact reference).
-    fallback : {"certify", "lp", "redraw", "raise"}
-        What to do on a dead end of a finite window (module docstring): redraw the
-        layer above with the exact two-layer window, or by LP (exact over
-        ``fallback_window`` layers), or by propagation with fresh random numbers (up
-        to ``max_redraws`` times per dead-end layer, then by LP), or raise.
+    fallback : {"exact", "certify", "lp", "redraw", "raise"}, optional
+        What to do on a dead end of a finite window (module docstring): locate and
+        reject the first draw outside its whole-network interval (``"exact"``, the
+        default with ``method="propagate"``: the exact sequential measure), redraw the
+        layer above with the exact two-layer window (``"certify"``, the default with
+        ``method="certify"``), or by LP (exact over ``fallback_window`` layers), or by
+        propagation with fresh random numbers (up to ``max_redraws`` times per
+        dead-end layer, then by LP), or raise.
     fallback_window : int
         Layers of the LP used by the fallback (its check and its redraw).
     max_fallbacks : int
@@ -267,13 +303,15 @@ class ExactSampler(Sampler):
 
     name = "exact"
 
-    def __init__(self, problem, method="propagate", window=1, lp_window=None, fallback="certify",
+    def __init__(self, problem, method="propagate", window=1, lp_window=None, fallback=None,
                  fallback_window=2, max_fallbacks=10000, max_redraws=50, max_sweeps=30, rtol=1e-12,
                  record_intervals=False):
         super().__init__(problem)
         problem.require_regular("the exact sampler")
         if method not in METHODS:
             raise InvalidParameterError(f"method must be one of {METHODS}, got {method!r}")
+        if fallback is None:
+            fallback = "exact" if method == "propagate" else "certify"
         if fallback not in FALLBACKS:
             raise InvalidParameterError(f"fallback must be one of {FALLBACKS}, got {fallback!r}")
         for nm, v in (("window", window), ("fallback_window", fallback_window), ("max_sweeps", max_sweeps)):
@@ -294,6 +332,12 @@ class ExactSampler(Sampler):
         self.rtol = float(rtol)
         self.record_intervals = bool(record_intervals)
         self.cert_shrink = 1e-9
+        self.witness_tries = 50
+        self.witness_certify_layers = 4
+        self.last_rejections = []
+        if fallback == "exact" and method != "propagate":
+            raise InvalidParameterError(f"fallback='exact' works with method='propagate', got method={method!r} "
+                                        "(use fallback='certify' or 'lp' there)")
         self.last_intervals = None
         g = problem.geometry
         D, W = g.mask.shape
@@ -325,8 +369,11 @@ class ExactSampler(Sampler):
         g.add_argument("--window", type=int, default=1, help="propagation window K in layers (default 1, exact for one layer)")
         g.add_argument("--lp-window", type=int, default=None,
                        help="layers of the LP of --method lp (default: the whole remaining network)")
-        g.add_argument("--fallback", choices=FALLBACKS, default="certify", help="on a dead end: redraw the layer above with the exact two-layer window (certify, default), "
-                            "by LP over --fallback-window layers, by propagation (redraw), or raise")
+        g.add_argument("--fallback", choices=FALLBACKS, default=None,
+                       help="on a dead end: reject the first draw outside its whole-network interval (exact, default with "
+                            "--method propagate: the exact measure), redraw the layer above with the exact two-layer "
+                            "window (certify, default with --method certify), by LP over --fallback-window layers, "
+                            "by propagation (redraw, changes the measure), or raise")
         g.add_argument("--fallback-window", type=int, default=2, help="layers of the fallback LP (default 2)")
         g.add_argument("--max-redraws", type=int, default=50, help="--fallback redraw: tries per dead-end layer before the LP")
         g.add_argument("--max-fallbacks", type=int, default=10000, help="fallback budget per network")
@@ -343,11 +390,13 @@ class ExactSampler(Sampler):
                 "max_fallbacks": self.max_fallbacks, "max_redraws": self.max_redraws, "max_sweeps": self.max_sweeps, "rtol": self.rtol}
 
     # -- engine ---------------------------------------------------------------
-    def _kernel(self, z0, z1, start, direction, rng, arrays, eff, replay=False):
+    def _kernel(self, z0, z1, start, direction, rng, arrays, eff, replay=False, resume_k=0,
+                ovr=(-math.inf, math.inf)):
         F = self._form
         return window_kernel(*self._static, start, direction, rng, z0, z1, self.rtol,
                              self.window, *self._csr, self._cl0, self._cu0, F.bead_index, F.n_beads,
-                             self.max_sweeps, bool(replay), *arrays, eff)
+                             self.max_sweeps, bool(replay), int(resume_k), float(ovr[0]), float(ovr[1]),
+                             *arrays, eff)
 
     def replay(self, p, start, direction):
         """Window intervals along a given history (no drawing).
@@ -375,6 +424,47 @@ class ExactSampler(Sampler):
         z, status = self._kernel(0, D, np.asarray(start, dtype=np.int64), np.asarray(direction, dtype=np.int64),
                                  np.random.default_rng(0), arrays, eff, replay=True)
         return arrays[5], arrays[6], int(z)
+
+    def exact_intervals(self, net, start, direction):
+        """Whole-network conditional intervals along a given history, by LP.
+
+        For each bead, in the visiting order ``start, direction``, the ``min`` and
+        ``max`` of its ``p`` over every network that agrees with the beads drawn
+        before it (the reference interval of issue 4, :class:`WindowLP` over the whole
+        remaining network, HiGHS primal simplex, round-off about ``1e-9 <C>``).
+        Under the exact sequential measure the positions
+        ``u = (p - lo) / (hi - lo)`` are independent and uniform on ``[0, 1]``: a
+        test of any sampler that visits the beads in this order.
+
+        Parameters
+        ----------
+        net : Networks
+            One network (``len(net) == 1``) of this sampler's problem.
+        start, direction : numpy.ndarray of int, shape (depth,)
+            Its visiting order (:meth:`visiting_order` of its seed).
+
+        Returns
+        -------
+        lo, hi : numpy.ndarray, shape (depth, width)
+            NaN outside the mask.
+        """
+        D, W = self.problem.shape
+        if len(net) != 1:
+            raise InvalidParameterError(f"exact_intervals takes one network, got {len(net)}")
+        q1, q2, s1, s2 = (np.asarray(a, dtype=float)[0] for a in (net.q1, net.q2, net.s1, net.s2))
+        arrays = (q1, q2, s1, s2)
+        orders, _ = self._orders(start, direction)
+        lo = np.full((D, W), np.nan)
+        hi = np.full((D, W), np.nan)
+        for z in range(D):
+            lp = WindowLP(self._form, z, D - 1, arrays)
+            for i in orders[z]:
+                r = lp.p_range(z, i)
+                if r is None:
+                    raise SolverError(f"the history has no completion at bead ({z}, {i})")
+                lo[z, i], hi[z, i] = r
+                lp.fix(z, i, s1[z, i], s2[z, i])
+        return lo, hi
 
     @staticmethod
     def visiting_order(rng_seed, depth, width):
@@ -482,6 +572,276 @@ class ExactSampler(Sampler):
         eff["lp_intervals"] += 1
         return r
 
+    # -- the exact fallback: lazy membership tests, shrinkage -----------------
+    def _orders(self, start, direction):
+        """Visiting order of every layer (masked beads) and the prefix offsets."""
+        D, W = self.problem.shape
+        mask = self.problem.geometry.mask
+        orders = []
+        for z in range(D):
+            step = int(direction[z])
+            idx = [(int(start[z]) + step * k) % W for k in range(W)]
+            orders.append([i for i in idx if mask[z, i]])
+        cum = np.concatenate([[0], np.cumsum([len(o) for o in orders])]).astype(np.int64)
+        return orders, cum
+
+    def _complete(self, t, orders, cum, start, direction, aux, arrays, eff, certify=False):
+        """Try to complete the prefix of length ``t``; the completion or None.
+
+        A witness, not a sample: by propagation (or, ``certify``, with the exact
+        two-layer window of ``method="certify"``), dead ends met as
+        ``fallback="redraw"`` does, by redrawing layers below the prefix with the
+        auxiliary stream ``aux`` (the first ``witness_certify_layers`` layers only
+        with ``certify``; ``1 + n // 8`` layers at the ``n``-th try at one
+        layer, at most ``witness_tries`` tries per layer and ``4 * depth`` in all).
+        """
+        D = self.problem.shape[0]
+        zt = int(np.searchsorted(cum, t, side="right") - 1)
+        kt = int(t - cum[zt])
+        work = [a.copy() for a in arrays]
+        keff = np.zeros(len(EFFORT_FIELDS), dtype=np.int64)
+        ckeff = np.zeros(len(CERT_EFFORT_FIELDS), dtype=np.int64)
+        zc = min(D, zt + self.witness_certify_layers)
+        z, rk, ovr = zt, kt, (-math.inf, math.inf)
+        tries = {}
+        ok = False
+        for _ in range(4 * D + self.witness_tries):
+            if certify and z < zc:
+                z, status, kk = certify_kernel(*self._static, start, direction, aux, z, zc, self.rtol,
+                                               rk, ovr[0], ovr[1], self.cert_shrink, *work, ckeff)
+                if status == OK:
+                    rk = 0
+                    continue
+                if status == NEED_LP:
+                    r = self._window2_range(z, kk, start, direction, work, eff)
+                    if r is not None:
+                        d = 1e-6 * max(r[1] - r[0], 0.0)
+                        rk, ovr = kk, (r[0] + d, r[1] - d)
+                        continue
+                    status = DEAD_END
+                ovr = (-math.inf, math.inf)
+            else:
+                z, status = self._kernel(z, D, start, direction, aux, work, keff, resume_k=rk)
+                if status != DEAD_END:
+                    ok = True
+                    break
+            n = tries.get(z, 0)
+            if n >= self.witness_tries:
+                break
+            tries[z] = n + 1
+            back = 1 + n // 8
+            if z - back > zt:
+                z, rk = z - back, 0
+            else:
+                z, rk = zt, kt
+        eff["witness_draws"] += int(keff[0]) + int(ckeff[0])
+        return (work, zt, kt) if ok else None
+
+    def _member(self, t, orders, cum, start, direction, aux, arrays, eff):
+        """Whether the first ``t`` draws have a completion of the whole network.
+
+        Returns ``(ok, w)``: ``w`` is the ``p`` of the next bead (position ``t``) in a
+        completion when ``ok``.  Decided by, in turn: a completion by propagation
+        (proves ``ok``); window LPs of 2 and 6 layers (HiGHS simplex; infeasible
+        proves the contrary); a completion whose first layers use the exact
+        two-layer window (proves ``ok``); the whole remaining network by
+        :class:`~granlp.lp.formulation.LinearProgram` with Clarabel (its answer
+        verified: a network through the shared checker, or a Farkas certificate).
+        """
+        D = self.problem.shape[0]
+        eff["membership_tests"] += 1
+        done = self._complete(t, orders, cum, start, direction, aux, arrays, eff)
+        zt = int(np.searchsorted(cum, t, side="right") - 1)
+        kt = int(t - cum[zt])
+        bead = orders[zt][kt]
+        if done is not None:
+            eff["witnesses"] += 1
+            return True, float(done[0][4][zt, bead])
+        for depth in (2, 6, 0):
+            if depth == 0:
+                done = self._complete(t, orders, cum, start, direction, aux, arrays, eff, certify=True)
+                if done is not None:
+                    eff["witnesses"] += 1
+                    return True, float(done[0][4][zt, bead])
+                break
+            zb = min(D - 1, zt + depth)
+            if zb == D - 1:
+                break
+            lp = WindowLP(self._form, zt, zb, arrays[:4])
+            for i in orders[zt][:kt]:
+                lp.fix(zt, i, arrays[2][zt, i], arrays[3][zt, i])
+            ok = lp.feasible()
+            eff["lp_calls"] += lp.calls
+            eff["lp_seconds"] += lp.seconds
+            if not ok:
+                return False, math.nan
+        from ..lp.formulation import LinearProgram
+
+        t0 = time.perf_counter()
+        fixed = np.zeros(self.problem.shape, dtype=bool)
+        fixed[:zt] = True
+        fixed[zt, orders[zt][:kt]] = True
+        lp = LinearProgram(self._form, backend="clarabel")
+        lp.fix_beads(fixed, arrays[:4])
+        res = lp.feasible()
+        eff["lp_calls"] += 1
+        eff["lp_whole"] += 1
+        eff["lp_seconds"] += time.perf_counter() - t0
+        if res.status == "infeasible":
+            return False, math.nan
+        if res.status != "optimal":
+            raise SolverError(f"whole-network LP for a membership test returned {res.status}")
+        eff["lp_witnesses"] += 1
+        net = res.network
+        return True, float(np.asarray(net.s1)[0][zt, bead] - np.asarray(net.s2)[0][zt, bead])
+
+    def _first_outside(self, good, bad, w_good, orders, cum, start, direction, aux, arrays, eff):
+        """The first draw outside its exact interval, between two prefix lengths.
+
+        ``good < bad`` are prefix lengths with and without a completion.  Galloping
+        back from ``bad`` then bisection, with :meth:`_member`.  Returns ``(b, w)``:
+        the prefix of length ``b`` has a completion, that of ``b + 1`` has none, so
+        draw number ``b`` (0-based) lies outside its exact interval; ``w`` is a value
+        inside it.
+        """
+        W = max(1, int(self.problem.geometry.mask.sum(axis=1).max()))
+        step = W
+        t = bad - step
+        while t > good:
+            ok, w = self._member(t, orders, cum, start, direction, aux, arrays, eff)
+            if ok:
+                good, w_good = t, w
+                break
+            bad = t
+            step *= 2
+            t = bad - step
+        while bad - good > 1:
+            m = (good + bad) // 2
+            ok, w = self._member(m, orders, cum, start, direction, aux, arrays, eff)
+            if ok:
+                good, w_good = m, w
+            else:
+                bad = m
+        if w_good is None:  # the empty prefix, not tested yet: does the piling have a network?
+            ok, w_good = self._member(good, orders, cum, start, direction, aux, arrays, eff)
+            if not ok:
+                raise BuilderStalledError("no network exists for this piling (verified LP certificate)",
+                                          dict(eff))
+        return good, w_good
+
+    def _build_exact(self, rng, start, direction, arrays, eff, t0=0):
+        """Lazy rejection sampling with shrinkage: the exact sequential measure.
+
+        Each bead's value is proposed uniformly in its window interval (an outer
+        bound of its exact interval ``I``, restricted by earlier rejections); a
+        proposal is kept iff it lies in ``I``.  Membership is decided lazily: a
+        complete network proves every draw in it, and at a dead end of the window
+        the first draw outside its exact interval is located (:meth:`_first_outside`)
+        and rejected: the interval it may be redrawn from shrinks to the side of a
+        value known to be in ``I`` (``I`` is an interval, so it is kept whole), the
+        draws after it are discarded and the sampler goes on from there.  The value
+        finally kept is uniform on ``I`` whatever the order of the tests, because
+        each accept/reject decision depends on the proposal and the draws before it
+        only.
+        """
+        D = self.problem.shape[0]
+        orders, cum = self._orders(start, direction)
+        aux = rng.spawn(1)[0]
+        keff = np.zeros(len(EFFORT_FIELDS), dtype=np.int64)
+        proven, w_proven = int(t0), None
+        shrink = None  # (bead position, lo, hi) of the bead after the proven prefix
+        rejected = []
+        z = int(np.searchsorted(cum, proven, side="right") - 1)
+        rk, ovr = int(proven - cum[z]), (-math.inf, math.inf)
+        while True:
+            z, status = self._kernel(z, D, start, direction, rng, arrays, keff, resume_k=rk, ovr=ovr)
+            if status != DEAD_END:
+                break
+            eff["dead_ends"] += 1
+            b, w = self._first_outside(proven, int(cum[z]), w_proven, orders, cum, start, direction, aux,
+                                       arrays, eff)
+            zb = int(np.searchsorted(cum, b, side="right") - 1)
+            kb = int(b - cum[zb])
+            i = orders[zb][kb]
+            x = arrays[4][zb, i]
+            if shrink is not None and shrink[0] == b:
+                lo, hi = shrink[1], shrink[2]
+            else:
+                lo, hi = arrays[5][zb, i], arrays[6][zb, i]
+            if x > w:
+                hi = x
+            else:
+                lo = x
+            eff["rejections"] += 1
+            eff["discarded_layers"] += z - zb
+            if eff["rejections"] > self.max_fallbacks:
+                raise BuilderStalledError("exact fallback: rejection budget exhausted", eff)
+            shrink = (b, lo, hi)
+            rejected.append((b, zb, i, x))
+            proven, w_proven = b, w
+            z, rk, ovr = zb, kb, (lo, hi)
+        eff.update({k: int(v) for k, v in zip(EFFORT_FIELDS, keff) if k != "dead_ends"})
+        self.last_rejections = rejected
+
+    def complete(self, net, start, direction, t, seed=None):
+        """Draw the rest of a network by the exact sequential measure, its first draws given.
+
+        Parameters
+        ----------
+        net : Networks
+            One network (``len(net) == 1``) of this sampler's problem; its first ``t``
+            beads in the visiting order are kept, the others redrawn.
+        start, direction : numpy.ndarray of int, shape (depth,)
+            The visiting order (:meth:`visiting_order`).
+        t : int
+            Number of draws kept (``0 <= t <` number of beads).  They must have a
+            completion (else :class:`~granlp.BuilderStalledError`).
+        seed : int, SeedSequence or Generator, optional
+
+        Returns
+        -------
+        Networks
+            Verified by the shared checker; its effort record as :meth:`draw`'s.
+
+        Notes
+        -----
+        Needs ``fallback="exact"`` (the other fallbacks change the measure).  The
+        conditional law of draw ``t`` is uniform on its exact interval, which is what
+        ``tests/test_exact.py`` tests.
+        """
+        from ..check import verify
+        from ..network import Networks
+        from .base import seed_record, seed_sequence
+
+        if self.fallback != "exact":
+            raise InvalidParameterError("complete() needs fallback='exact'")
+        D, W = self.problem.shape
+        n_beads = int(self.problem.geometry.mask.sum())
+        if isinstance(t, bool) or int(t) != t or not 0 <= t < n_beads:
+            raise InvalidParameterError(f"t must be an integer in [0, {n_beads}), got {t!r}")
+        if len(net) != 1:
+            raise InvalidParameterError(f"complete() takes one network, got {len(net)}")
+        start = np.asarray(start, dtype=np.int64)
+        direction = np.asarray(direction, dtype=np.int64)
+        q1, q2, s1, s2 = (np.array(np.asarray(a, dtype=float)[0]) for a in (net.q1, net.q2, net.s1, net.s2))
+        arrays = [q1, q2, s1, s2, s1 - s2, np.full((D, W), np.nan), np.full((D, W), np.nan)]
+        ss = seed_sequence(seed)
+        rng = np.random.default_rng(ss)
+        eff = self._new_effort()
+        self._build_exact(rng, start, direction, arrays, eff, t0=int(t))
+        out = Networks(self.problem, *arrays[:4], sampler=self.name, seed=seed_record(ss), effort=eff,
+                       info=self.options())
+        verify(out)
+        return out
+
+    def _new_effort(self):
+        eff = {"dead_ends": 0, "fallbacks": 0, "redraws": 0, "certified_redraws": 0, "lp_redraws": 0,
+               "undone_layers": 0, "lp_intervals": 0, "lp_calls": 0, "lp_seconds": 0.0, "draws": 0}
+        if self.fallback == "exact":
+            eff.update({"rejections": 0, "discarded_layers": 0, "membership_tests": 0, "witnesses": 0,
+                        "lp_witnesses": 0, "lp_whole": 0, "witness_draws": 0})
+        return eff
+
     def build(self, rng):
         """Draw one network; returns ``(q1, q2, s1, s2, p, plo, phi, effort)`` unchecked.
 
@@ -493,10 +853,10 @@ class ExactSampler(Sampler):
         direction = np.where(rng.random(D) < 0.5, -1, 1).astype(np.int64)
         arrays = [np.zeros((D, W)) for _ in range(7)]
         keff = np.zeros(len(EFFORT_FIELDS), dtype=np.int64)
-        eff = {"dead_ends": 0, "fallbacks": 0, "redraws": 0, "certified_redraws": 0, "lp_redraws": 0,
-               "undone_layers": 0, "lp_intervals": 0,
-               "lp_calls": 0, "lp_seconds": 0.0, "draws": 0}
-        if self.method == "lp":
+        eff = self._new_effort()
+        if self.fallback == "exact":
+            self._build_exact(rng, start, direction, arrays, eff)
+        elif self.method == "lp":
             for z in range(D):
                 ok, _ = self._lp_layer(z, start, direction, rng, arrays, eff, self.lp_window, None)
                 if not ok:
