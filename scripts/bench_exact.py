@@ -4,7 +4,8 @@
 Speed (default): seconds per network of
 
 - the exact sampler on 15 x 1000 slabs: one-layer window with each fallback
-  (certify, the default; lp; redraw), and the certified two-layer window,
+  (exact, the default: the whole-network exact measure; certify; lp; redraw), and
+  the certified two-layer window,
 - the exact sampler by LP over the whole remaining network on a 15 x 100 slab,
 
 each next to the faithful builder (cone schedule, defaults) timed in the same run on
@@ -54,13 +55,13 @@ def speed(args):
         seeds = np.random.SeedSequence(2024).spawn(args.networks)
         tf, outf = per_net(gl.SequentialBuilder(pb).build, seeds)
         dpb = np.mean([o[-1]["draws"] for o in outf]) / pb.n_beads
-        for method, fb in (("propagate", "certify"), ("propagate", "lp"), ("propagate", "redraw"),
-                           ("certify", "lp")):
+        for method, fb in (("propagate", "exact"), ("propagate", "certify"), ("propagate", "lp"),
+                           ("propagate", "redraw"), ("certify", "lp")):
             ex = ExactSampler(pb, method=method, fallback=fb)
             te, oute = per_net(ex.build, seeds)
             dead = np.mean([o[-1]["dead_ends"] for o in oute])
             lpc = np.mean([o[-1]["lp_calls"] for o in oute])
-            print(f"{'15x1000':>10} {mu:4.1f} {method[:4] + '/' + fb:>11} {tf:10.5f} {te:10.5f} {te / tf:7.2f} {dead:14.2f} {lpc:13.1f} "
+            print(f"{'15x1000':>10} {mu:4.1f} {method[:4] + '/' + fb[:6]:>11} {tf:10.5f} {te:10.5f} {te / tf:7.2f} {dead:14.2f} {lpc:13.1f} "
                   f"{dpb:14.2f}", flush=True)
     for mu in args.lp_mu:
         pb = gl.Problem.create(gl.slab(15, 100), mu)

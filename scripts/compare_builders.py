@@ -5,9 +5,10 @@ For each friction coefficient, the same geometry (default a 15 x 200 cyclic slab
 free surface, unit weight) is sampled by
 
 - ``sequential``: the paper's builder with backtracking (cone schedule, defaults);
-- ``exact``: every ``p`` uniform on its exact one-layer conditional interval, LP
-  fallback on the rare dead ends (:class:`granlp.samplers.exact.ExactSampler`
-  defaults);
+- ``exact``: every ``p`` uniform on its whole-network conditional interval (the
+  exact sequential measure: one-layer window proposals, lazy rejection at the
+  window's dead ends; :class:`granlp.samplers.exact.ExactSampler` defaults,
+  ``--fallback`` to use another);
 
 and the same statistics are taken over the bottom half of the layers:
 
@@ -103,7 +104,7 @@ def main():
     ap.add_argument("--mu", type=float, nargs="+", default=[0.2, 0.4, 0.6])
     ap.add_argument("--networks", type=int, default=200)
     ap.add_argument("--seed", type=int, default=2026)
-    ap.add_argument("--fallback", default="lp", help="exact sampler's fallback (lp or redraw)")
+    ap.add_argument("--fallback", default="exact", help="exact sampler's fallback (exact, the exact measure; or lp, certify, redraw)")
     ap.add_argument("--out", default="compare_builders_out", help="directory of the figures")
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)

@@ -681,7 +681,8 @@ class ExactSampler(Sampler):
         fixed = np.zeros(self.problem.shape, dtype=bool)
         fixed[:zt] = True
         fixed[zt, orders[zt][:kt]] = True
-        lp = LinearProgram(self._form, backend="clarabel")
+        # an interior point is witness enough (checked, not purified into a vertex)
+        lp = LinearProgram(self._form, backend="clarabel", purify=False)
         lp.fix_beads(fixed, arrays[:4])
         res = lp.feasible()
         eff["lp_calls"] += 1
@@ -745,19 +746,23 @@ class ExactSampler(Sampler):
         only.
         """
         D = self.problem.shape[0]
-        orders, cum = self._orders(start, direction)
+        orders, cum = None, None  # the visiting order, built at the first dead end
+        if t0:
+            orders, cum = self._orders(start, direction)
         aux = rng.spawn(1)[0]
         keff = np.zeros(len(EFFORT_FIELDS), dtype=np.int64)
         proven, w_proven = int(t0), None
         shrink = None  # (bead position, lo, hi) of the bead after the proven prefix
         rejected = []
-        z = int(np.searchsorted(cum, proven, side="right") - 1)
-        rk, ovr = int(proven - cum[z]), (-math.inf, math.inf)
+        z = int(np.searchsorted(cum, proven, side="right") - 1) if t0 else 0
+        rk, ovr = (int(proven - cum[z]) if t0 else 0), (-math.inf, math.inf)
         while True:
             z, status = self._kernel(z, D, start, direction, rng, arrays, keff, resume_k=rk, ovr=ovr)
             if status != DEAD_END:
                 break
             eff["dead_ends"] += 1
+            if orders is None:
+                orders, cum = self._orders(start, direction)
             b, w = self._first_outside(proven, int(cum[z]), w_proven, orders, cum, start, direction, aux,
                                        arrays, eff)
             zb = int(np.searchsorted(cum, b, side="right") - 1)
