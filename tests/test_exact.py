@@ -474,3 +474,28 @@ def test_exact_fallback_seeded_ensemble_1000(mu):
     assert np.all(nets.effort["fallbacks"] == 0) and np.all(nets.effort["undone_layers"] == 0)
     print(f"mu={mu}: window dead ends {int(np.sum(nets.effort['dead_ends']))}, rejections "
           f"{int(np.sum(nets.effort['rejections']))}, whole-network LPs {int(np.sum(nets.effort['lp_whole']))}")
+
+
+def test_exact_intervals_along_a_history():
+    """Whole-network LP intervals along a history contain its p; at mu = 0 they are points."""
+    pb = gl.Problem.create(gl.slab(5, 4), 0.3)
+    s = ExactSampler(pb)
+    ss = np.random.SeedSequence(12).spawn(1)[0]
+    net = s.draw(ss)
+    st, dr = ExactSampler.visiting_order(ss, 4, 5)
+    lo, hi = s.exact_intervals(net, st, dr)
+    p = net.s1[0] - net.s2[0]
+    tol = 1e-7 * (1 + np.abs(p))
+    assert np.all(lo - tol <= p) and np.all(p <= hi + tol)
+    assert np.all(hi - lo > 1e-3)  # with friction every interval is open here
+    # the top bead drawn first: its interval is the whole polytope's range of its p
+    i0 = int(st[0])
+    r = gl.LinearProgram(pb).bead_range(0, i0, "p")
+    assert lo[0, i0] == pytest.approx(r[0], abs=1e-7) and hi[0, i0] == pytest.approx(r[1], abs=1e-7)
+    pb0 = gl.Problem.create(gl.slab(5, 4), 0.0)
+    s0 = ExactSampler(pb0)
+    net0 = s0.draw(ss)
+    lo0, hi0 = s0.exact_intervals(net0, st, dr)
+    assert np.allclose(lo0, hi0, atol=1e-7)
+    with pytest.raises(InvalidParameterError, match="one network"):
+        s.exact_intervals(s.run(2, seed=1), st, dr)
