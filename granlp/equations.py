@@ -60,6 +60,7 @@ __all__ = [
     "equilibrium_residuals",
     "contact_margins",
     "stress",
+    "contact_stress",
 ]
 
 #: Contact angle to the horizontal, radians (60 degrees).
@@ -569,4 +570,48 @@ def stress(N1, T1, N2, T2):
         0.25 * (N1 + N2) - r3 * (T1 - T2),
         0.75 * (N1 + N2) + r3 * (T1 - T2),
         r3 * (N1 - N2),
+    )
+
+
+def contact_stress(Q1, Q2, S1, S2, theta_u1=None, theta_u2=None):
+    """Contact (Love-Weber) stress of a bead from the two forces it receives.
+
+    ``s_ij = -sum_c r_i F_j`` over the two upper contacts, with ``r`` the unit vector
+    from the bead's centre to the contact and ``F`` the force the upper bead exerts,
+    in axes ``x`` to the right and ``z`` downward (the paper's), compression positive;
+    the shear is the symmetric part::
+
+        sxx = S1 cos1 - S2 cos2
+        szz = Q1 sin1 + Q2 sin2
+        sxz = (Q1 cos1 - Q2 cos2 + S1 sin1 + S2 sin2) / 2
+
+    with ``(Q1, S1)`` from the upper-left neighbour (its contact at angle ``theta_u1``
+    to the horizontal) and ``(Q2, S2)`` from the upper-right one (MODEL.md).  It needs
+    no tangential sign convention and takes per-contact angles (geometric disorder).
+
+    Relation to eq. (15) (:func:`stress`), measured and tested
+    (``tests/test_observables.py``): without friction the two are equal; with
+    friction, eq. (15) evaluated with MODEL.md's tangential components equals this
+    stress with ``T1, T2`` replaced by ``-T1, -T2``, and its ``sxz`` lacks the term
+    ``(T1 + T2)/4`` (at 60 degrees).
+
+    Parameters
+    ----------
+    Q1, Q2, S1, S2 : array_like
+        Received vertical (downward positive) and horizontal (+x) components.
+    theta_u1, theta_u2 : array_like, tuple or None
+        Angles (radians) of the upper-left and upper-right contacts, or their
+        ``(sin, cos)`` pairs; None means 60 degrees.
+
+    Returns
+    -------
+    sxx, szz, sxz : arrays
+        Units of the bead weight (per unit bead diameter), as eq. (15).
+    """
+    sn1, c1 = _sincos(theta_u1)
+    sn2, c2 = _sincos(theta_u2)
+    return (
+        S1 * c1 - S2 * c2,
+        Q1 * sn1 + Q2 * sn2,
+        0.5 * (Q1 * c1 - Q2 * c2 + S1 * sn1 + S2 * sn2),
     )

@@ -13,8 +13,8 @@ import numpy as np
 
 from ._version import __version__
 from .contact import ContactLaw
-from .equations import normal_tangential, stress
-from .errors import NetworkFileError
+from .equations import contact_stress, normal_tangential, stress
+from .errors import InvalidParameterError, NetworkFileError
 from .geometry import Geometry
 from .problem import Problem
 
@@ -229,9 +229,25 @@ class Networks:
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.where(d != 0, (self.q2 - self.q1) / d, np.nan)
 
-    def stress(self):
-        """Stress of eq. (15) at each bead from the forces it receives: ``sxx, szz, sxz``."""
-        return stress(*self.incoming_contacts())
+    def stress(self, definition="eq15"):
+        """Stress at each bead from the forces it receives: ``sxx, szz, sxz``.
+
+        Parameters
+        ----------
+        definition : {"eq15", "contact"}
+            ``"eq15"`` (default): the paper's eq. (15) with MODEL.md's ``N, T``
+            (:func:`granlp.equations.stress`; the 60 degree formula); ``"contact"``:
+            the contact (Love-Weber) stress of the two received forces with each
+            contact's own angle (:func:`granlp.equations.contact_stress`), which
+            equals eq. (15) without friction and differs in the sign of the
+            tangential terms with it.
+        """
+        if definition == "eq15":
+            return stress(*self.incoming_contacts())
+        if definition == "contact":
+            trig = self.geometry.contact_trig()
+            return contact_stress(*self.incoming(), trig[0], trig[1])
+        raise InvalidParameterError(f"definition must be 'eq15' or 'contact', got {definition!r}")
 
     # -- files -------------------------------------------------------------
     def to_dict(self):

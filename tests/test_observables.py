@@ -9,6 +9,7 @@ from scipy import integrate, stats
 
 from granlp import Networks, Problem, heap, slab
 from granlp.equations import TAN
+from granlp.errors import InvalidParameterError
 from granlp.observables import (
     ChargeDistribution,
     ChargeFluctuations,
@@ -313,6 +314,49 @@ def test_stress_frictionless_slab_has_K_one_third():
     assert fit["K"].value == pytest.approx(1 / 3, abs=1e-12)
     assert np.allclose(obs.layer_ratio().value[1:], 1 / 3, atol=1e-12)
     assert np.allclose(obs.mean()[2].value, 0, atol=1e-12)
+
+
+def test_contact_stress_against_eq15():
+    """The contact (Love-Weber) stress of the received forces and eq. (15).
+
+    Without friction they coincide; with friction eq. (15) in MODEL.md's tangential
+    convention is the contact stress with T -> -T, and its sxz lacks (T1 + T2)/4.
+    """
+    from granlp.equations import contact_stress, stress
+
+    for mu in (0.0, 0.3):
+        nets = SequentialBuilder(Problem.create(slab(9, 12), mu)).run(3, seed=4)
+        a = nets.stress()
+        c = nets.stress("contact")
+        N1, T1, N2, T2 = nets.incoming_contacts()
+        f = stress(N1, -T1, N2, -T2)
+        scale = np.max(np.abs(c[1]))
+        assert np.allclose(f[0], c[0], atol=1e-12 * scale) and np.allclose(f[1], c[1], atol=1e-12 * scale)
+        assert np.allclose(f[2] + (T1 + T2) / 4, c[2], atol=1e-12 * scale)
+        if mu == 0.0:
+            for x, y in zip(a, c):
+                assert np.allclose(x, y, atol=1e-12 * scale)
+        else:
+            assert np.max(np.abs(a[0] - c[0])) > 0.1  # the tangential terms differ
+        # vertical balance: a layer's szz sums to sin 60 times the load it receives
+        Q1, Q2, _, _ = nets.incoming()
+        assert np.allclose(c[1].sum(axis=-1), np.sin(np.pi / 3) * (Q1 + Q2).sum(axis=-1), rtol=1e-12)
+    # per-contact angles: the same formula with each contact's own angle
+    g = slab(6, 8, disorder=4.0, disorder_seed=3)
+    nets = SequentialBuilder(Problem.create(g, 0.2)).run(1, seed=2)
+    Q1, Q2, S1, S2 = nets.incoming()
+    t1, t2 = g.contact_angles()[:2]
+    sxx, szz, sxz = contact_stress(Q1, Q2, S1, S2, t1, t2)
+    r1 = np.stack([-np.cos(t1), -np.sin(t1)])[:, None]  # centre -> upper-left contact, z downward
+    r2 = np.stack([np.cos(t2), -np.sin(t2)])[:, None]
+    F1, F2 = np.stack([S1, Q1]), np.stack([S2, Q2])
+    s = -(r1[:, None] * F1[None] + r2[:, None] * F2[None])
+    assert np.allclose(sxx, s[0, 0]) and np.allclose(szz, s[1, 1]) and np.allclose(sxz, 0.5 * (s[0, 1] + s[1, 0]))
+    assert np.allclose(nets.stress("contact")[1], szz)
+    with pytest.raises(InvalidParameterError, match="definition"):
+        nets.stress("cauchy")
+    with pytest.raises(InvalidParameterError, match="definition"):
+        StressField(definition="x")
 
 
 def test_stress_fit_recovers_a_known_relation():

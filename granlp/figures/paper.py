@@ -287,7 +287,9 @@ def _heap_runs(size, seed, base=101):
     out = {}
     for k, (mu, b) in enumerate(((0.0, 0.0), (0.2, -1.275), (0.2, 0.0), (0.2, 1.275))):
         count = 1 if mu == 0.0 else n
-        out[(mu, b)] = ensemble(Problem.create(heap(base), mu, b), count, _stream(seed, k), (HeapBaseCharge(groups=1 if count == 1 else 20), StressField(groups=1 if count == 1 else 20)), label=f"heap_{size}_mu{mu}_b{b}")
+        out[(mu, b)] = ensemble(Problem.create(heap(base), mu, b), count, _stream(seed, k), (HeapBaseCharge(groups=1 if count == 1 else 20), StressField(groups=1 if count == 1 else 20),
+                                    StressField(groups=1 if count == 1 else 20, definition="contact")),
+                                   label=f"heap_{size}_mu{mu}_b{b}")
     return out
 
 
@@ -302,7 +304,7 @@ def fig13(size="quick", seed=13):
     runs = _heap_runs(size, seed)
     fig, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
     data = {}
-    for (mu, b), (H, _) in runs.items():
+    for (mu, b), (H, _, _) in runs.items():
         H.plot(ax=ax, label=f"mu = {mu:g}" + (f", b = {b:g}" if mu else " (unique network)"))
         if H.n_networks > 1:
             d = H.dip()
@@ -315,19 +317,25 @@ def fig13(size="quick", seed=13):
 def fig14(size="quick", seed=13):
     """Fig. 14: ``sxx/szz`` against ``(sxz/szz)^2`` of the mean stress (eq. 15) in the
     heap for b = -1.275, 0, +1.275 at mu = 0.2 (the Fig. 13 runs), with the fit of
-    eq. (14), ``K + lambda (sxz/szz)^2``."""
+    eq. (14), ``K + lambda (sxz/szz)^2``.  The data also hold the same fit of the
+    contact (Love-Weber) stress (``contact_K``, ``contact_lambda``; not plotted), whose
+    tangential terms have the opposite sign (:func:`granlp.equations.contact_stress`)."""
     _check_size(size)
     import matplotlib.pyplot as plt
 
     runs = _heap_runs(size, seed)
     fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
     data = {}
-    for (mu, b), (_, S) in runs.items():
+    for (mu, b), (_, S, Sc) in runs.items():
         if mu == 0.0:
             continue
         S.plot(ax=ax, label=f"b = {b:g}", ms=3)
         c = S.constitutive_fit()
-        data[f"b={b}"] = {"K": c["K"].value, "K_err": c["K"].error, "lambda": c["lambda"].value, "lambda_err": c["lambda"].error}
+        cc = Sc.constitutive_fit()
+        data[f"b={b}"] = {"K": c["K"].value, "K_err": c["K"].error, "lambda": c["lambda"].value, "lambda_err": c["lambda"].error,
+                          # the contact (Love-Weber) stress of the same forces (not plotted)
+                          "contact_K": cc["K"].value, "contact_K_err": cc["K"].error,
+                          "contact_lambda": cc["lambda"].value, "contact_lambda_err": cc["lambda"].error}
     ax.legend(fontsize=8)
     ax.set_title(r"Constitutive relation in the heap, $\mu = 0.2$ (paper Fig. 14)")
     return fig, data

@@ -7,7 +7,10 @@ receives from above, ``N1, T1, N2, T2`` (MODEL.md, :func:`granlp.equations.stres
     szz = 3/4 (N1 + N2) + sqrt(3)/4 (T1 - T2)
     sxz = sqrt(3)/4 (N1 - N2)
 
-(compression positive, units of the bead weight per bead area as in the paper).  The
+(compression positive, units of the bead weight per bead area as in the paper);
+``StressField(definition="contact")`` uses the contact (Love-Weber) stress of the
+same two forces instead (:func:`granlp.equations.contact_stress`): equal without
+friction, of opposite tangential sign with it (MODEL.md's ``T`` against eq. 15's).  The
 ensemble mean ``<s_ij>(z, i)`` is accumulated at every bead; the constitutive relation
 is tested, as in Fig. 14, on ``sxx/szz`` against ``(sxz/szz)^2`` of the mean field,
 one point per bead of a stated region.
@@ -63,19 +66,32 @@ class StressField(Observable):
     Parameters
     ----------
     groups : int
+    definition : {"eq15", "contact"}
+        ``"eq15"`` (default): eq. (15) as printed, with MODEL.md's ``N, T``;
+        ``"contact"``: the contact (Love-Weber) stress of the received forces
+        (:func:`granlp.equations.contact_stress`, per-contact angles), equal to eq.
+        (15) without friction, of opposite tangential sign with it.
     """
 
     name = "stress"
 
-    def __init__(self, groups=DEFAULT_GROUPS):
+    def __init__(self, groups=DEFAULT_GROUPS, definition="eq15"):
+        if definition not in ("eq15", "contact"):
+            from ..errors import InvalidParameterError
+
+            raise InvalidParameterError(f"definition must be 'eq15' or 'contact', got {definition!r}")
         super().__init__(groups)
+        self.definition = definition
+
+    def config(self):
+        return {"definition": self.definition}
 
     def _spec(self, geometry):
         s = geometry.mask.shape
         return {"sxx": (s, float), "szz": (s, float), "sxz": (s, float)}
 
     def _contributions(self, networks):
-        sxx, szz, sxz = networks.stress()
+        sxx, szz, sxz = networks.stress(self.definition)
         m = networks.geometry.mask
         return {"sxx": sxx * m, "szz": szz * m, "sxz": sxz * m}
 
