@@ -248,11 +248,46 @@ def test_file_round_trip_with_angles_and_old_files_mean_60_degrees(tmp_path, dis
     assert not gl.check(tmp_path / "stripped.npz").ok
 
 
-def test_exact_refuses_per_contact_angles(disordered):
-    # the uniform sampler takes them (tests/test_uniform_disorder.py); the exact one not yet
+def test_exact_sampler_per_contact_angles_by_lp_only(disordered):
+    # the uniform sampler takes them (tests/test_uniform_disorder.py); the exact sampler's
+    # one-layer chain assumes q independent of p, so only its LP method takes them
     pb = gl.Problem.create(disordered, 0.3)
-    with pytest.raises(InvalidParameterError, match="not yet supported for per-contact angles"):
-        gl.ExactSampler(pb)
+    for method in ("propagate", "certify"):
+        with pytest.raises(InvalidParameterError, match="not yet supported for per-contact angles"):
+            gl.ExactSampler(pb, method=method)
+
+
+def test_exact_sampler_lp_method_on_a_disordered_piling():
+    """LP-exact intervals with per-contact angles: verified networks, the unique
+    frictionless one at mu = 0, and intervals equal to an independent LP (Clarabel)."""
+    from granlp.samplers.exact import ExactSampler
+
+    g = gl.slab(5, 5, disorder=5.0, disorder_seed=2)
+    pb0 = gl.Problem.create(g, 0.0)
+    nets = ExactSampler(pb0, method="lp").run(2, seed=1)  # verified by the sampler
+    ref = gl.SequentialBuilder(pb0).run(1, seed=0)
+    for k in ("q1", "q2", "s1", "s2"):
+        assert np.allclose(getattr(nets, k), getattr(ref, k), atol=1e-9)
+    pb = gl.Problem.create(g, 0.3)
+    s = ExactSampler(pb, method="lp", record_intervals=True)
+    ss = np.random.SeedSequence(4)
+    net = s.draw(ss)
+    plo, phi = s.last_intervals
+    start, direction = ExactSampler.visiting_order(ss, 5, 5)
+    orders, _ = s._orders(start, direction)
+    p = net.s1[0] - net.s2[0]
+    assert np.all(plo - 1e-9 <= p) and np.all(p <= phi + 1e-9)
+    assert np.all(phi - plo > 1e-3)
+    for z in (0, 2, 4):
+        for kk in (0, 3):
+            i = orders[z][kk]
+            fixed = np.zeros(pb.shape, dtype=bool)
+            fixed[:z] = True
+            fixed[z, orders[z][:kk]] = True
+            lp = gl.LinearProgram(pb, backend="clarabel")
+            lp.fix_beads(fixed, (net.q1[0], net.q2[0], net.s1[0], net.s2[0]))
+            lo, hi = lp.bead_range(z, i, "p")
+            assert plo[z, i] == pytest.approx(lo, abs=1e-6) and phi[z, i] == pytest.approx(hi, abs=1e-6)
 
 
 def test_cli_disorder(tmp_path):

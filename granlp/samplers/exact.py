@@ -103,7 +103,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from ..equations import p_interval, vertex_charges, vertex_split
+from ..equations import p_interval_k, p_interval_lin, vertex_base, vertex_split
 from ..errors import BuilderStalledError, InvalidParameterError, SolverError
 from ..lp.formulation import Formulation
 from ..lp.highs import new_highs
@@ -307,7 +307,11 @@ class ExactSampler(Sampler):
                  fallback_window=2, max_fallbacks=10000, max_redraws=50, max_sweeps=30, rtol=1e-12,
                  record_intervals=False):
         super().__init__(problem)
-        problem.require_regular("the exact sampler")
+        if method != "lp":
+            # the one-layer chain is a cycle of difference constraints only when q does
+            # not depend on p; with per-contact angles it becomes general two-variable
+            # inequalities (not implemented): the LP method takes any angles
+            problem.require_regular("the exact sampler with method='propagate' or 'certify' (use method='lp')")
         if method not in METHODS:
             raise InvalidParameterError(f"method must be one of {METHODS}, got {method!r}")
         if fallback is None:
@@ -475,7 +479,13 @@ class ExactSampler(Sampler):
         return start, direction
 
     def _own_box(self, z, i, arrays):
-        """Incoming charges of bead (z, i) and its box of eqs. 6-8 (exact arithmetic)."""
+        """Incoming charges of bead (z, i) and its box of eqs. 6-8 (exact arithmetic).
+
+        Returns ``Sigma, v1, v2, kappa, lo, hi``: the bead's ``q1 = v1 + kappa p``,
+        ``q2 = v2 - kappa p`` (``kappa = 0`` on the regular lattice) and the interval of
+        ``p`` its own contact law allows, by the builder's per-bead equations
+        (:func:`granlp.equations.vertex_base`, ``p_interval_lin`` / ``p_interval_k``).
+        """
         g = self.problem.geometry
         q1, q2, s1, s2 = arrays[:4]
         if z == 0:
@@ -486,9 +496,14 @@ class ExactSampler(Sampler):
             Q1, S1 = (q1[z - 1, a], s1[z - 1, a]) if a >= 0 else (0.0, 0.0)
             Q2, S2 = (q2[z - 1, b], s2[z - 1, b]) if b >= 0 else (0.0, 0.0)
         Sigma = S1 + S2
-        v1, v2 = vertex_charges.py_func(Q1, Q2, Sigma, g.weight)
-        lo, hi = p_interval.py_func(v1, v2, Sigma, *self.problem.slopes)
-        return Sigma, v1, v2, lo, hi
+        vc = self.problem.interval_coefficients[z, i]
+        kap = float(vc[1])
+        v1, v2 = vertex_base.py_func(Q1, Q2, S1, S2, g.weight, vc[0], vc[2], vc[3], vc[4], vc[5])
+        if vc[6] == vc[6]:
+            lo, hi = p_interval_lin.py_func(v1, v2, kap, Sigma, *vc[6:14])
+        else:
+            lo, hi = p_interval_k.py_func(v1, v2, kap, Sigma, *self.problem.bead_slopes[z, i])
+        return Sigma, v1, v2, kap, lo, hi
 
     def _lp_layer(self, z, start, direction, rng, arrays, eff, window, lp):
         """Draw layer ``z`` with LP-exact intervals over ``window`` layers (None: all)."""
@@ -507,7 +522,7 @@ class ExactSampler(Sampler):
             i = (i + step) % W
             if not mask[z, i]:
                 continue
-            Sigma, v1, v2, lo, hi = boxes[i]
+            Sigma, v1, v2, kap, lo, hi = boxes[i]
             r = lp.p_range(z, i)
             if r is None:
                 return False, lp
@@ -516,7 +531,7 @@ class ExactSampler(Sampler):
                 lo = hi = 0.5 * (lo + hi)
             pv = lo + (hi - lo) * rng.random() if hi > lo else 0.5 * (lo + hi)
             x1, x2 = vertex_split.py_func(Sigma, pv)
-            q1[z, i], q2[z, i], s1[z, i], s2[z, i], p[z, i] = v1, v2, x1, x2, pv
+            q1[z, i], q2[z, i], s1[z, i], s2[z, i], p[z, i] = v1 + kap * pv, v2 - kap * pv, x1, x2, pv
             plo[z, i], phi[z, i] = lo, hi
             lp.fix(z, i, x1, x2)
             eff["draws"] += 1
