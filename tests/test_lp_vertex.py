@@ -6,7 +6,7 @@ import pytest
 import granlp as gl
 from granlp.cli import main
 from granlp.samplers import get_sampler
-from granlp.samplers.vertex import VertexSampler
+from granlp.samplers.vertex import VertexSampler, duplicate_vertices
 
 
 @pytest.mark.parametrize("backend", ["highs", "clarabel"])
@@ -20,7 +20,7 @@ def test_vertex_sampler_networks_pass_and_are_vertices(backend):
     assert np.all(nets.effort["n_active"] >= pr.n_beads)
     # HiGHS by crossover, Clarabel by purification: exact vertices
     assert np.all(nets.effort["vertex"] == 1)
-    assert np.all(nets.effort["duplicate"] == 0)
+    assert not duplicate_vertices(nets).any()
     # the same seed gives the same networks
     again = VertexSampler(pr, backend=backend).run(3, seed=11)
     np.testing.assert_allclose(again.q1, nets.q1, atol=1e-6 * pr.geometry.layer_load()[-1])
@@ -45,7 +45,11 @@ def test_backends_give_the_same_vertex():
 def test_mu_zero_every_objective_gives_the_same_vertex():
     pr = gl.Problem.create(gl.slab(5, 6), 0.0)
     nets = VertexSampler(pr).run(3, seed=1)
-    np.testing.assert_array_equal(nets.effort["duplicate"], [0, 1, 1])
+    np.testing.assert_array_equal(duplicate_vertices(nets), [False, True, True])
+    # a property of the networks, not of the sampler object that drew them
+    a = VertexSampler(pr).run(1, seed=1)
+    b = VertexSampler(pr).run(2, seed=2)
+    np.testing.assert_array_equal(duplicate_vertices(gl.Networks.concatenate([a, b])), [False, True, True])
 
 
 def test_objective_distributions_differ():

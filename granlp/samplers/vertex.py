@@ -23,8 +23,9 @@ Per network the sampler records (``effort``): ``iterations``, ``solve_time``,
 counting its two edges; a vertex has at least ``n_beads``), ``n_open`` (contacts
 with ``q = 0``), ``vertex`` (1 for an exact basic solution, HiGHS; 0 for an
 interior-point optimum, Clarabel, whose active set is counted at relative tolerance
-1e-6), and ``duplicate`` (1 when the active set equals that of an earlier network
-drawn by the same sampler object: two objectives gave the same vertex), and
+1e-6), ``active_hash`` (a 63-bit hash of the active set; equal hashes mean the
+same vertex: :func:`duplicate_vertices` flags, in any collection of networks, those
+whose vertex came earlier, the same whatever the workers or runs that drew them), and
 ``fallback`` (1 when the Clarabel optimum failed the checker and the same
 objective was solved again by HiGHS: same vertex, same measure).  Since
 Clarabel's optima are purified (:meth:`granlp.lp.LinearProgram.purify`), both
@@ -38,7 +39,7 @@ import numpy as np
 from ..errors import InvalidParameterError
 from .base import Sampler
 
-__all__ = ["VertexSampler", "OBJECTIVES"]
+__all__ = ["VertexSampler", "OBJECTIVES", "duplicate_vertices"]
 
 #: Objective distributions (see the module docstring).
 OBJECTIVES = ("p", "all", "p-raw")
@@ -77,7 +78,6 @@ class VertexSampler(Sampler):
         self.method = method
         self.time_limit = time_limit
         self._lp = None
-        self._signatures = set()
 
     @property
     def lp(self):
@@ -140,11 +140,9 @@ class VertexSampler(Sampler):
             raise SolverError(f"LP vertex sampler: the program is {res.status} ({res.raw_status})", res.raw_status)
         tol = 1e-9 if res.vertex else 1e-6
         sig = lp.active_signature(res.x, tol)
-        dup = sig in self._signatures
-        self._signatures.add(sig)
         effort = {
             "iterations": res.iterations, "solve_time": dt, "n_active": res.n_active, "n_open": res.n_open,
-            "n_beads": lp.n_beads, "vertex": int(res.vertex), "duplicate": int(dup), "fallback": fallback,
+            "n_beads": lp.n_beads, "vertex": int(res.vertex), "active_hash": _hash63(sig), "fallback": fallback,
         }
         return lp.formulation.to_arrays(res.x), effort
 
@@ -170,3 +168,37 @@ class VertexSampler(Sampler):
     def from_args(cls, problem, args):
         return cls(problem, backend=args.backend, objective=args.objective, method=args.method,
                    time_limit=args.time_limit)
+
+
+def _hash63(signature):
+    """A 63-bit integer hash of an active-set signature (bytes), stable across processes."""
+    import hashlib
+
+    return int.from_bytes(hashlib.blake2b(signature, digest_size=8).digest(), "little") >> 1
+
+
+def duplicate_vertices(networks):
+    """Flag the networks whose vertex (active set) appeared earlier in the collection.
+
+    Parameters
+    ----------
+    networks : Networks
+        Drawn by :class:`VertexSampler` (their effort record holds ``active_hash``).
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (len(networks),)
+        True where an earlier network of ``networks`` has the same active set: the
+        objectives of the two draws gave the same vertex.  Depends on the networks
+        only, not on how (workers, runs) they were drawn.
+    """
+    h = networks.effort.get("active_hash")
+    if h is None:
+        from ..errors import InvalidParameterError
+
+        raise InvalidParameterError("duplicate_vertices needs networks from the lp-vertex sampler (effort 'active_hash')")
+    h = np.asarray(h, dtype=np.int64)
+    _, first = np.unique(h, return_index=True)
+    out = np.ones(h.size, dtype=bool)
+    out[first] = False
+    return out
