@@ -248,13 +248,60 @@ def test_file_round_trip_with_angles_and_old_files_mean_60_degrees(tmp_path, dis
     assert not gl.check(tmp_path / "stripped.npz").ok
 
 
-def test_exact_sampler_per_contact_angles_by_lp_only(disordered):
-    # the uniform sampler takes them (tests/test_uniform_disorder.py); the exact sampler's
-    # one-layer chain assumes q independent of p, so only its LP method takes them
+def test_exact_sampler_certificates_refuse_per_contact_angles(disordered):
+    # the two-layer certificates and K >= 2 assume 60 degrees
     pb = gl.Problem.create(disordered, 0.3)
-    for method in ("propagate", "certify"):
+    for kw in ({"method": "certify"}, {"fallback": "certify"}, {"window": 2}):
         with pytest.raises(InvalidParameterError, match="not yet supported for per-contact angles"):
-            gl.ExactSampler(pb, method=method)
+            gl.ExactSampler(pb, **kw)
+
+
+def test_exact_sampler_propagation_on_a_disordered_piling():
+    """Two-variable-inequality window (outer bound) + exact fallback with per-contact angles.
+
+    Every network verified; the same seed gives the same networks; at mu = 0 the unique
+    network; along each history the proposal interval contains the whole-network
+    interval (LP) of every bead, and the positions u = (p - lo)/(hi - lo) in the
+    whole-network intervals are uniform (KS at significance 1e-3; seeded).
+    """
+    from scipy import stats
+
+    from granlp.samplers.exact import ExactSampler
+
+    g = gl.slab(6, 6, disorder=5.0, disorder_seed=2)
+    pb0 = gl.Problem.create(g, 0.0)
+    nets = ExactSampler(pb0).run(2, seed=1)
+    ref = gl.SequentialBuilder(pb0).run(1, seed=0)
+    assert np.allclose(nets.q1, ref.q1, atol=1e-9) and np.allclose(nets.s2, ref.s2, atol=1e-9)
+    pb = gl.Problem.create(g, 0.3)
+    s = ExactSampler(pb, record_intervals=True)
+    us = []
+    for ss in np.random.SeedSequence(6).spawn(25):
+        net = s.draw(ss)
+        jl, jh = s.last_intervals
+        start, direction = ExactSampler.visiting_order(ss, 6, 6)
+        lo, hi = s.exact_intervals(net, start, direction)
+        tol = 1e-7 * (1 + np.abs(hi))
+        assert np.all(jl <= lo + tol) and np.all(jh >= hi - tol)
+        p = net.s1[0] - net.s2[0]
+        us.append(((p - lo) / (hi - lo)).ravel())
+    u = np.concatenate(us)
+    assert u.min() > -1e-6 and u.max() < 1 + 1e-6
+    assert stats.kstest(np.clip(u, 0, 1), "uniform").pvalue > 1e-3
+    a = ExactSampler(pb).run(2, seed=9)
+    b = ExactSampler(pb).run(2, seed=9)
+    assert np.array_equal(a.s1, b.s1)
+
+
+def test_exact_sampler_disordered_slab_with_dead_ends():
+    """A deeper disordered slab where the window dead-ends: resolved by rejections."""
+    from granlp.samplers.exact import ExactSampler
+
+    g = gl.slab(15, 40, lid=100.0, disorder=3.0, disorder_seed=1)
+    nets = ExactSampler(gl.Problem.create(g, 0.2)).run(6, seed=3)
+    assert int(np.sum(nets.effort["dead_ends"])) >= 1
+    assert np.array_equal(nets.effort["rejections"], nets.effort["dead_ends"])
+    assert np.all(nets.effort["fallbacks"] == 0)
 
 
 def test_exact_sampler_lp_method_on_a_disordered_piling():
@@ -304,7 +351,10 @@ def test_cli_disorder(tmp_path):
     assert main(["envelope", "--disorder", "3", "--width", "5", "--depth", "6", "--mu", "0.3",
                  "--out", str(tmp_path / "e.npz")]) == 0
     assert main(["sample", "--sampler", "exact", "--disorder", "3", "--width", "6", "--depth", "10",
-                 "--mu", "0.3", "--count", "1", "--out", str(tmp_path / "x.npz")]) == 2
+                 "--mu", "0.3", "--count", "2", "--out", str(tmp_path / "x.npz")]) == 0
+    assert main(["check", str(tmp_path / "x.npz")]) == 0
+    assert main(["sample", "--sampler", "exact", "--method", "certify", "--disorder", "3", "--width", "6",
+                 "--depth", "10", "--mu", "0.3", "--count", "1", "--out", str(tmp_path / "y.npz")]) == 2
 
 
 def test_frictionless_disordered_piling_can_have_no_network():

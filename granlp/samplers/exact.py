@@ -107,6 +107,7 @@ from ..equations import p_interval_k, p_interval_lin, vertex_base, vertex_split
 from ..errors import BuilderStalledError, InvalidParameterError, SolverError
 from ..lp.formulation import Formulation
 from ..lp.highs import new_highs
+from ._tvpi import general_window_kernel
 from ._propagate import CERT_EFFORT_FIELDS, DEAD_END, EFFORT_FIELDS, NEED_LP, OK, certify_kernel, window_kernel
 from .base import Sampler
 
@@ -307,11 +308,18 @@ class ExactSampler(Sampler):
                  fallback_window=2, max_fallbacks=10000, max_redraws=50, max_sweeps=30, rtol=1e-12,
                  record_intervals=False):
         super().__init__(problem)
-        if method != "lp":
-            # the one-layer chain is a cycle of difference constraints only when q does
-            # not depend on p; with per-contact angles it becomes general two-variable
-            # inequalities (not implemented): the LP method takes any angles
-            problem.require_regular("the exact sampler with method='propagate' or 'certify' (use method='lp')")
+        # per-contact angles: q moves with p, the one-layer chain becomes a cycle of
+        # general two-variable inequalities (granlp.samplers._tvpi, an outer bound made
+        # exact by fallback="exact"); the certificates and K >= 2 need 60 degrees
+        self._general = not problem.regular
+        if self._general:
+            if method == "certify" or fallback == "certify" or (fallback is None and method == "certify"):
+                problem.require_regular("the exact sampler's two-layer certificates (method or fallback 'certify')")
+            if int(window) != 1:
+                problem.require_regular("the exact sampler's window K >= 2")
+            if method == "propagate" and np.isnan(problem.interval_coefficients[..., 6][problem.geometry.mask]).any():
+                raise InvalidParameterError("per-contact angles with mu this close to tan(theta) on some contact "
+                                            "(alpha <= 0): use method='lp'")
         if method not in METHODS:
             raise InvalidParameterError(f"method must be one of {METHODS}, got {method!r}")
         if fallback is None:
@@ -351,6 +359,7 @@ class ExactSampler(Sampler):
         if np.any(both & (ur != nxt)):
             raise InvalidParameterError("the exact sampler needs the sheared index convention: "
                                         "upper-right column = upper-left column + 1")
+        self._vcoef = np.ascontiguousarray(problem.interval_coefficients, dtype=float)
         self._form = Formulation(problem)
         F = self._form
         A = F.A.tocsr()
@@ -396,6 +405,14 @@ class ExactSampler(Sampler):
     # -- engine ---------------------------------------------------------------
     def _kernel(self, z0, z1, start, direction, rng, arrays, eff, replay=False, resume_k=0,
                 ovr=(-math.inf, math.inf)):
+        if self._general:
+            if replay:
+                raise InvalidParameterError("replay() needs the regular lattice")
+            g = self.problem.geometry
+            return general_window_kernel(g.mask, bool(g.cyclic), g.upper_left, g.upper_right,
+                                         np.asarray(g.lid, dtype=float), float(g.weight),
+                                         self._vcoef, start, direction, rng, z0, z1, self.rtol, int(resume_k),
+                                         float(ovr[0]), float(ovr[1]), *arrays, eff)
         F = self._form
         return window_kernel(*self._static, start, direction, rng, z0, z1, self.rtol,
                              self.window, *self._csr, self._cl0, self._cu0, F.bead_index, F.n_beads,
@@ -674,10 +691,11 @@ class ExactSampler(Sampler):
             return True, float(done[0][4][zt, bead])
         for depth in (2, 6, 0):
             if depth == 0:
-                done = self._complete(t, orders, cum, start, direction, aux, arrays, eff, certify=True)
-                if done is not None:
-                    eff["witnesses"] += 1
-                    return True, float(done[0][4][zt, bead])
+                if not self._general:  # the two-layer certificates need 60 degrees
+                    done = self._complete(t, orders, cum, start, direction, aux, arrays, eff, certify=True)
+                    if done is not None:
+                        eff["witnesses"] += 1
+                        return True, float(done[0][4][zt, bead])
                 break
             zb = min(D - 1, zt + depth)
             if zb == D - 1:
