@@ -40,6 +40,12 @@ far still has a completion.  Two ways to compute that interval:
     bead's own box (exact arithmetic), so LP round-off can never put a bead outside
     its contact law.
 
+Per-contact angles (geometric disorder): ``q`` then moves with ``p`` and the
+one-layer chain becomes a cycle of general two-variable inequalities, bounded by
+interval consistency (:mod:`granlp.samplers._tvpi`, an outer bound; the default
+``fallback="exact"`` keeps the measure exact); ``method="lp"`` takes any angles;
+``method="certify"``, ``fallback="certify"`` and ``window >= 2`` need 60 degrees.
+
 A *dead end* is a layer whose window system is infeasible although every bead above
 was drawn inside its interval: it happens with a finite window (the interval is
 exact only for that window; measured in ``docs/exact.md``: with ``K = 1`` about 34
