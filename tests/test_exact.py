@@ -287,14 +287,16 @@ def test_dead_end_is_reported_or_repaired():
 @pytest.mark.parametrize("method", ["propagate", "certify"])
 @pytest.mark.parametrize("mu", [0.2, 0.4, 0.6])
 def test_seeded_ensemble_1000_networks(mu, method):
-    """Issue 4's ensemble: 1000 networks of 15 x 200, all complete and verified.
+    """Issue 4's ensemble with the window fallbacks: 1000 networks of 15 x 200, all
+    complete and verified.
 
-    The dead ends of the finite window are counted and each one repaired by the LP
-    fallback; at mu = 0.6 there is none (measured: K = 1 3243 at mu = 0.2, 1320 at
-    mu = 0.4; see docs/exact.md for certify).
+    The dead ends of the finite window are counted and each one repaired by the
+    certify fallback (not exact; the exact fallback has its own test above); at mu = 0.6
+    there is none (measured: K = 1 3243 at mu = 0.2, 1320 at mu = 0.4; see
+    docs/exact.md for certify).
     """
     pb = gl.Problem.create(gl.slab(15, 200), mu)
-    s = ExactSampler(pb, method=method)
+    s = ExactSampler(pb, method=method, fallback="certify")
     dead = 0
     for nets in s.sample(1000, seed=2026):
         dead += int(nets.effort["dead_ends"][0])
