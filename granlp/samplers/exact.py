@@ -204,6 +204,7 @@ class WindowLP:
         self._h = h
         self._hs = highspy
         self._cost_cols = np.zeros(0, dtype=np.int32)
+        self._presolve = False
         self.calls = 0
         self.seconds = 0.0
 
@@ -227,6 +228,15 @@ class WindowLP:
             return True
         if st == ok.kInfeasible:
             return False
+        if self._presolve:
+            # presolve may stop at "infeasible or unbounded" (or unknown): decide without it
+            self._h.setOptionValue("presolve", "off")
+            self._presolve = False
+            try:
+                return self._run()
+            finally:
+                self._h.setOptionValue("presolve", "on")
+                self._presolve = True
         raise SolverError(f"HiGHS returned {self._h.modelStatusToString(st)} on a window LP")
 
     def _set_cost(self, cols, vals):
@@ -242,6 +252,17 @@ class WindowLP:
         self._set_cost([], [])
         self._h.changeObjectiveSense(self._hs.ObjSense.kMinimize)
         return self._run()
+
+    def for_feasibility(self):
+        """Switch to dual simplex with presolve, for a single feasibility solve.
+
+        Measured 15-35 % faster than the primal simplex kept for repeated min/max
+        (window LPs of the exact fallback's membership tests).
+        """
+        self._h.setOptionValue("simplex_strategy", 1)
+        self._h.setOptionValue("presolve", "on")
+        self._presolve = True
+        return self
 
     def unfix(self, z, i):
         """Release bead ``(z, i)``'s horizontal forces to their bounds of the formulation."""
@@ -706,11 +727,7 @@ class ExactSampler(Sampler):
             zb = min(D - 1, zt + depth)
             if zb == D - 1:
                 break
-            lp = WindowLP(self._form, zt, zb, arrays[:4])
-            # a single feasibility solve: dual simplex with presolve (measured 15-35 %
-            # faster here than the primal simplex kept for repeated min/max)
-            lp._h.setOptionValue("simplex_strategy", 1)
-            lp._h.setOptionValue("presolve", "on")
+            lp = WindowLP(self._form, zt, zb, arrays[:4]).for_feasibility()
             for i in orders[zt][:kt]:
                 lp.fix(zt, i, arrays[2][zt, i], arrays[3][zt, i])
             ok = lp.feasible()
