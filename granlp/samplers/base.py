@@ -85,6 +85,10 @@ class Sampler:
         ss = seed_sequence(seed)
         rng = np.random.default_rng(ss)
         forces, effort = self._draw(rng)
+        return self._verified(forces, effort, ss)
+
+    def _verified(self, forces, effort, ss):
+        """One network of ``forces = (q1, q2, s1, s2)``, verified by the shared checker."""
         nets = Networks(self.problem, *forces, sampler=self.name, seed=seed_record(ss), effort=effort, info=self.options())
         verify(nets)
         return nets

@@ -551,7 +551,7 @@ class ExactSampler(Sampler):
 
     def _lp_layer(self, z, start, direction, rng, arrays, eff, window, lp):
         """Draw layer ``z`` with LP-exact intervals over ``window`` layers (None: all)."""
-        D, W = self.problem.shape
+        D = self.problem.shape[0]
         mask = self.problem.geometry.mask
         q1, q2, s1, s2, p, plo, phi = arrays
         zb = D - 1 if window is None else min(D - 1, z + window)
@@ -560,12 +560,7 @@ class ExactSampler(Sampler):
         boxes = {}
         for i in np.nonzero(mask[z])[0]:
             boxes[i] = self._own_box(z, i, arrays)
-        step = int(direction[z])
-        i = int(start[z]) - step
-        for _ in range(W):
-            i = (i + step) % W
-            if not mask[z, i]:
-                continue
+        for i in self._layer_order(z, start, direction):
             Sigma, v1, v2, kap, lo, hi = boxes[i]
             r = lp.p_range(z, i)
             if r is None:
@@ -607,25 +602,14 @@ class ExactSampler(Sampler):
         The beads before it in the layer are fixed at the ``p`` already drawn.  None
         when the window has no point.
         """
-        D, W = self.problem.shape
-        mask = self.problem.geometry.mask
+        D = self.problem.shape[0]
         lp = WindowLP(self._form, z, min(D - 1, z + 2), arrays[:4])
-        step = int(direction[z])
-        i = int(start[z]) - step
-        seen = 0
-        target = None
-        for _ in range(W):
-            i = (i + step) % W
-            if not mask[z, i]:
-                continue
-            if seen == kk:
-                target = i
-                break
+        order = self._layer_order(z, start, direction)
+        for i in order[:kk]:
             Sigma = self._own_box(z, i, arrays)[0]
             x1, x2 = vertex_split.py_func(Sigma, arrays[4][z, i])
             lp.fix(z, i, x1, x2)
-            seen += 1
-        r = lp.p_range(z, target)
+        r = lp.p_range(z, order[kk])
         eff["lp_calls"] += lp.calls
         eff["lp_seconds"] += lp.seconds
         eff["lp_intervals"] += 1
@@ -634,15 +618,23 @@ class ExactSampler(Sampler):
     # -- the exact fallback: lazy membership tests, shrinkage -----------------
     def _orders(self, start, direction):
         """Visiting order of every layer (masked beads) and the prefix offsets."""
-        D, W = self.problem.shape
-        mask = self.problem.geometry.mask
-        orders = []
-        for z in range(D):
-            step = int(direction[z])
-            idx = [(int(start[z]) + step * k) % W for k in range(W)]
-            orders.append([i for i in idx if mask[z, i]])
+        orders = [self._layer_order(z, start, direction) for z in range(self.problem.shape[0])]
         cum = np.concatenate([[0], np.cumsum([len(o) for o in orders])]).astype(np.int64)
         return orders, cum
+
+    def _layer_order(self, z, start, direction):
+        """The existing beads of layer ``z`` in visiting order (from ``start[z]``, step ``direction[z]``)."""
+        W = self.problem.shape[1]
+        mask = self.problem.geometry.mask
+        step = int(direction[z])
+        idx = [(int(start[z]) + step * k) % W for k in range(W)]
+        return [i for i in idx if mask[z, i]]
+
+    @staticmethod
+    def _position(cum, t):
+        """Layer and visiting position of draw ``t`` (0-based) from the prefix offsets ``cum``."""
+        z = int(np.searchsorted(cum, t, side="right") - 1)
+        return z, int(t - cum[z])
 
     def _complete(self, t, orders, cum, start, direction, aux, arrays, eff, certify=False):
         """Try to complete the prefix of length ``t``; the completion or None.
@@ -655,8 +647,7 @@ class ExactSampler(Sampler):
         layer, at most ``witness_tries`` tries per layer and ``4 * depth`` in all).
         """
         D = self.problem.shape[0]
-        zt = int(np.searchsorted(cum, t, side="right") - 1)
-        kt = int(t - cum[zt])
+        zt, kt = self._position(cum, t)
         work = [a.copy() for a in arrays]
         keff = np.zeros(len(EFFORT_FIELDS), dtype=np.int64)
         ckeff = np.zeros(len(CERT_EFFORT_FIELDS), dtype=np.int64)
@@ -694,7 +685,7 @@ class ExactSampler(Sampler):
             else:
                 z, rk = zt, kt
         eff["witness_draws"] += int(keff[0]) + int(ckeff[0])
-        return (work, zt, kt) if ok else None
+        return work if ok else None
 
     def _member(self, t, orders, cum, start, direction, aux, arrays, eff):
         """Whether the first ``t`` draws have a completion of the whole network.
@@ -709,24 +700,16 @@ class ExactSampler(Sampler):
         """
         D = self.problem.shape[0]
         eff["membership_tests"] += 1
-        done = self._complete(t, orders, cum, start, direction, aux, arrays, eff)
-        zt = int(np.searchsorted(cum, t, side="right") - 1)
-        kt = int(t - cum[zt])
+        zt, kt = self._position(cum, t)
         bead = orders[zt][kt]
+        done = self._complete(t, orders, cum, start, direction, aux, arrays, eff)
         if done is not None:
             eff["witnesses"] += 1
-            return True, float(done[0][4][zt, bead])
-        for depth in (2, 6, 0):
-            if depth == 0:
-                if not self._general:  # the two-layer certificates need 60 degrees
-                    done = self._complete(t, orders, cum, start, direction, aux, arrays, eff, certify=True)
-                    if done is not None:
-                        eff["witnesses"] += 1
-                        return True, float(done[0][4][zt, bead])
-                break
-            zb = min(D - 1, zt + depth)
-            if zb == D - 1:
-                break
+            return True, float(done[4][zt, bead])
+        for depth in (2, 6):
+            zb = zt + depth
+            if zb >= D - 1:
+                break  # the window would be the whole remaining network: decided below
             lp = WindowLP(self._form, zt, zb, arrays[:4]).for_feasibility()
             for i in orders[zt][:kt]:
                 lp.fix(zt, i, arrays[2][zt, i], arrays[3][zt, i])
@@ -735,6 +718,14 @@ class ExactSampler(Sampler):
             eff["lp_seconds"] += lp.seconds
             if not ok:
                 return False, math.nan
+        else:
+            # both windows feasible: a completion with the exact two-layer window first
+            # (its certificates need 60 degrees)
+            if not self._general:
+                done = self._complete(t, orders, cum, start, direction, aux, arrays, eff, certify=True)
+                if done is not None:
+                    eff["witnesses"] += 1
+                    return True, float(done[4][zt, bead])
         from ..lp.formulation import LinearProgram
 
         t0 = time.perf_counter()
@@ -814,8 +805,8 @@ class ExactSampler(Sampler):
         proven, w_proven = int(t0), None
         shrink = None  # (bead position, lo, hi) of the bead after the proven prefix
         rejected = []
-        z = int(np.searchsorted(cum, proven, side="right") - 1) if t0 else 0
-        rk, ovr = (int(proven - cum[z]) if t0 else 0), (-math.inf, math.inf)
+        z, rk = self._position(cum, proven) if t0 else (0, 0)
+        ovr = (-math.inf, math.inf)
         while True:
             z, status = self._kernel(z, D, start, direction, rng, arrays, keff, resume_k=rk, ovr=ovr)
             if status != DEAD_END:
@@ -825,8 +816,7 @@ class ExactSampler(Sampler):
                 orders, cum = self._orders(start, direction)
             b, w = self._first_outside(proven, int(cum[z]), w_proven, orders, cum, start, direction, aux,
                                        arrays, eff)
-            zb = int(np.searchsorted(cum, b, side="right") - 1)
-            kb = int(b - cum[zb])
+            zb, kb = self._position(cum, b)
             i = orders[zb][kb]
             x = arrays[4][zb, i]
             if shrink is not None and shrink[0] == b:
@@ -874,9 +864,7 @@ class ExactSampler(Sampler):
         conditional law of draw ``t`` is uniform on its exact interval, which is what
         ``tests/test_exact.py`` tests.
         """
-        from ..check import verify
-        from ..network import Networks
-        from .base import seed_record, seed_sequence
+        from .base import seed_sequence
 
         if self.fallback != "exact":
             raise InvalidParameterError("complete() needs fallback='exact'")
@@ -894,10 +882,7 @@ class ExactSampler(Sampler):
         rng = np.random.default_rng(ss)
         eff = self._new_effort()
         self._build_exact(rng, start, direction, arrays, eff, t0=int(t))
-        out = Networks(self.problem, *arrays[:4], sampler=self.name, seed=seed_record(ss), effort=eff,
-                       info=self.options())
-        verify(out)
-        return out
+        return self._verified(arrays[:4], eff, ss)
 
     def _new_effort(self):
         eff = {"dead_ends": 0, "fallbacks": 0, "redraws": 0, "certified_redraws": 0, "lp_redraws": 0,
