@@ -50,6 +50,7 @@ __all__ = [
     "interval_coefficients",
     "N_ICOEF",
     "p_interval_lin",
+    "p_interval_bounds",
     "EQUILIBRIUM_OWN",
     "EQUILIBRIUM_IN",
     "EQUILIBRIUM_RHS",
@@ -429,31 +430,47 @@ def interval_coefficients(slopes, vcoef):
 
 
 @numba.njit(cache=True, inline="always")
+def p_interval_bounds(v1, v2, kappa, Sigma, A1, B1, A4, B4, A2, B2, A3, B3):
+    """The three lower and three upper bounds of ``p`` whose max and min are :func:`p_interval_lin`.
+
+    ``l0, h0`` come from ``q1 = v1 + kappa p >= 0`` and ``q2 = v2 - kappa p >= 0``
+    (``-inf, +inf`` at ``kappa = 0``, where these conditions do not involve ``p``:
+    then ``v1, v2 >= 0`` is required separately); ``l1, l2, h1, h2`` are the cone
+    edges ``a1, b2, b1, a2`` (:func:`interval_coefficients`).
+
+    Returns
+    -------
+    l0, l1, l2, h0, h1, h2 : float
+    """
+    if kappa == 0.0:
+        l0 = -math.inf
+        h0 = math.inf
+    else:
+        x = -v1 / kappa
+        y = v2 / kappa
+        if kappa > 0.0:
+            l0 = x
+            h0 = y
+        else:
+            l0 = y
+            h0 = x
+    return (l0, A1 * v1 + B1 * Sigma, A4 * v2 + B4 * Sigma,
+            h0, A2 * v1 + B2 * Sigma, A3 * v2 + B3 * Sigma)
+
+
+@numba.njit(cache=True, inline="always")
 def p_interval_lin(v1, v2, kappa, Sigma, A1, B1, A4, B4, A2, B2, A3, B3):
     """:func:`p_interval_k` with the bead's bounds precomputed (:func:`interval_coefficients`).
 
     Valid only where ``A1`` is not NaN.  Same result as :func:`p_interval_k` up to
-    rounding, and bit for bit at ``kappa = 0``.
+    rounding, and bit for bit at ``kappa = 0``.  The bounds are those of
+    :func:`p_interval_bounds`.
     """
-    if kappa == 0.0:
-        if v1 < 0.0 or v2 < 0.0:
-            return math.inf, -math.inf
-        lo = -math.inf
-        hi = math.inf
-    else:
-        # q1 = v1 + kappa p >= 0 and q2 = v2 - kappa p >= 0
-        x = -v1 / kappa
-        y = v2 / kappa
-        if kappa > 0.0:
-            lo = x
-            hi = y
-        else:
-            lo = y
-            hi = x
-    l1 = A1 * v1 + B1 * Sigma
-    h1 = A2 * v1 + B2 * Sigma
-    l2 = A4 * v2 + B4 * Sigma
-    h2 = A3 * v2 + B3 * Sigma
+    if kappa == 0.0 and (v1 < 0.0 or v2 < 0.0):
+        return math.inf, -math.inf
+    l0, l1, l2, h0, h1, h2 = p_interval_bounds(v1, v2, kappa, Sigma, A1, B1, A4, B4, A2, B2, A3, B3)
+    lo = l0
+    hi = h0
     if l1 > lo:
         lo = l1
     if h1 < hi:

@@ -25,7 +25,7 @@ import math
 import numba
 import numpy as np
 
-from ..equations import vertex_base, vertex_split
+from ..equations import p_interval_bounds, p_interval_lin, vertex_base, vertex_split
 
 __all__ = ["general_window_kernel"]
 
@@ -34,21 +34,15 @@ OK, DEAD_END = 0, 1
 
 @numba.njit(cache=True, inline="always")
 def _bounds(v1, v2, kap, Sigma, vc, lo_out, hi_out):
-    """The lower and upper bounds of ``p_interval_lin`` as separate values (3 each)."""
-    if kap == 0.0:
-        # q >= 0 does not involve p: encoded as the pairs (-inf, ...) by the caller
-        lo_out[0] = -math.inf
-        hi_out[0] = math.inf
-    elif kap > 0.0:
-        lo_out[0] = -v1 / kap
-        hi_out[0] = v2 / kap
-    else:
-        lo_out[0] = v2 / kap
-        hi_out[0] = -v1 / kap
-    lo_out[1] = vc[6] * v1 + vc[7] * Sigma
-    lo_out[2] = vc[8] * v2 + vc[9] * Sigma
-    hi_out[1] = vc[10] * v1 + vc[11] * Sigma
-    hi_out[2] = vc[12] * v2 + vc[13] * Sigma
+    """:func:`granlp.equations.p_interval_bounds` of one bead, into two arrays of 3."""
+    l0, l1, l2, h0, h1, h2 = p_interval_bounds(v1, v2, kap, Sigma, vc[6], vc[7], vc[8], vc[9], vc[10], vc[11],
+                                               vc[12], vc[13])
+    lo_out[0] = l0
+    lo_out[1] = l1
+    lo_out[2] = l2
+    hi_out[0] = h0
+    hi_out[1] = h1
+    hi_out[2] = h2
 
 
 @numba.njit(cache=True, inline="always")
@@ -135,11 +129,9 @@ def general_window_kernel(mask, cyclic, ul, ur, lid, w, vcoef, start, direction,
             v1, v2 = vertex_base(Q1, Q2, S1, S2, w, vcoef[z, i, 0], vcoef[z, i, 2], vcoef[z, i, 3],
                                  vcoef[z, i, 4], vcoef[z, i, 5])
             kap = vcoef[z, i, 1]
-            _bounds(v1, v2, kap, Sigma, vcoef[z, i], lo_b, hi_b)
-            lo = max(lo_b[0], max(lo_b[1], lo_b[2]))
-            hi = min(hi_b[0], min(hi_b[1], hi_b[2]))
-            if kap == 0.0 and (v1 < 0.0 or v2 < 0.0):
-                lo, hi = math.inf, -math.inf
+            lo, hi = p_interval_lin(v1, v2, kap, Sigma, vcoef[z, i, 6], vcoef[z, i, 7], vcoef[z, i, 8],
+                                    vcoef[z, i, 9], vcoef[z, i, 10], vcoef[z, i, 11], vcoef[z, i, 12],
+                                    vcoef[z, i, 13])
             Sg[i] = Sigma
             V1[i] = v1
             V2[i] = v2
