@@ -1,0 +1,83 @@
+"""Reference outputs of every sampler on every geometry, as sha256 digests.
+
+The networks (forces and effort records) that fixed seeds give are part of granlp's
+contract: a change of the code's structure must not change them.  ``CASES`` lists
+small but representative runs (regular and disordered slabs, heaps, a lid, the
+exact sampler's fallbacks and methods, LP vertices from both backends, uniform
+chains, the q-model); :func:`digest` reduces one run to a hex string.
+
+Run as a script to print the digests of the installed granlp as JSON::
+
+    python tests/reference_outputs.py > tests/data/reference_digests.json
+"""
+
+import hashlib
+import json
+import sys
+
+import numpy as np
+
+import granlp as gl
+
+
+#: name -> (geometry factory, mu, bias, sampler name, sampler options, count, seed)
+CASES = {
+    "sequential-slab": (lambda: gl.slab(15, 60), 0.4, 0.0, "sequential", {}, 3, 1),
+    "sequential-slab-mu0.1": (lambda: gl.slab(15, 200), 0.1, 0.0, "sequential", {}, 2, 2),
+    "sequential-literal": (lambda: gl.slab(15, 10), 0.2, 0.0, "sequential", {"schedule": "literal"}, 2, 3),
+    "sequential-heap-bias": (lambda: gl.heap(31), 0.2, 1.275, "sequential", {}, 2, 4),
+    "sequential-lid-overload": (lambda: gl.slab(20, 15, lid=1.0, overload=(10, 10.0), weight=0.0), 0.4, 0.0,
+                                "sequential", {}, 2, 5),
+    "sequential-disorder": (lambda: gl.slab(15, 60, disorder=3.0, disorder_seed=1), 0.3, 0.0, "sequential", {}, 2, 6),
+    "exact-slab-mu0.2": (lambda: gl.slab(15, 60), 0.2, 0.0, "exact", {}, 3, 7),
+    "exact-lid-rejections": (lambda: gl.slab(15, 30, lid=100.0), 0.2, 0.0, "exact", {}, 2, 8),
+    "exact-certify": (lambda: gl.slab(15, 60), 0.4, 0.0, "exact", {"method": "certify"}, 2, 9),
+    "exact-lp": (lambda: gl.slab(6, 8), 0.4, 0.0, "exact", {"method": "lp"}, 1, 10),
+    "exact-redraw": (lambda: gl.slab(15, 60), 0.4, 0.0, "exact", {"fallback": "redraw"}, 2, 11),
+    "exact-window2": (lambda: gl.slab(15, 40), 0.4, 0.0, "exact", {"window": 2}, 2, 12),
+    "exact-heap": (lambda: gl.heap(31), 0.2, 0.0, "exact", {}, 2, 13),
+    "exact-disorder": (lambda: gl.slab(15, 40, disorder=3.0, disorder_seed=2), 0.3, 0.0, "exact", {}, 2, 14),
+    "lp-vertex-clarabel": (lambda: gl.slab(6, 8), 0.4, 0.0, "lp-vertex", {}, 2, 15),
+    "lp-vertex-highs": (lambda: gl.slab(6, 8), 0.4, 0.0, "lp-vertex", {"backend": "highs"}, 2, 16),
+    "lp-vertex-heap": (lambda: gl.heap(13), 0.3, 0.0, "lp-vertex", {}, 1, 17),
+    "uniform-slab": (lambda: gl.slab(6, 10), 0.4, 0.0, "uniform", {"chains": 2, "thin": 5, "burn_in": 20}, 4, 18),
+    "uniform-disorder": (lambda: gl.slab(6, 10, disorder=5.0, disorder_seed=3), 0.4, 0.0, "uniform",
+                         {"chains": 2, "thin": 5, "burn_in": 20}, 4, 19),
+    "uniform-heap": (lambda: gl.heap(13), 0.4, 0.0, "uniform", {"chains": 2, "thin": 5, "burn_in": 20}, 4, 20),
+    "qmodel-slab": (lambda: gl.slab(15, 60), 0.4, 0.0, "qmodel", {}, 3, 21),
+}
+
+
+#: Effort fields that measure time, not work: they differ from run to run.
+TIMING_FIELDS = {"solve_time", "lp_seconds", "seconds", "cpu_seconds", "wall_time", "cpu_time"}
+
+
+def run_case(name):
+    """The networks of case ``name`` (see :data:`CASES`)."""
+    geometry, mu, bias, sampler, options, count, seed = CASES[name]
+    problem = gl.Problem.create(geometry(), mu, bias)
+    cls = gl.get_sampler(sampler)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return cls(problem, **options).run(count, seed=seed)
+
+
+def digest(nets):
+    """sha256 over the forces and the effort records of ``nets`` (timings left out)."""
+    h = hashlib.sha256()
+    for a in (nets.q1, nets.q2, nets.s1, nets.s2):
+        h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+    for k in sorted(nets.effort):
+        if k in TIMING_FIELDS:
+            continue
+        h.update(k.encode())
+        h.update(np.ascontiguousarray(nets.effort[k]).astype(np.float64).tobytes())
+    return h.hexdigest()
+
+
+if __name__ == "__main__":
+    names = sys.argv[1:] or list(CASES)
+    json.dump({n: digest(run_case(n)) for n in names}, sys.stdout, indent=1, sort_keys=True)
+    sys.stdout.write("\n")
