@@ -11,6 +11,7 @@ import zipfile
 
 import numpy as np
 
+from ._atomic import atomic_write
 from ._version import __version__
 from .contact import ContactLaw
 from .equations import contact_stress, normal_tangential, stress
@@ -270,15 +271,32 @@ class Networks:
     def save(self, path):
         """Write the networks to a ``.npz`` file (MODEL.md format, compressed).
 
-        The file is written to a temporary name and renamed, so an interrupted save
-        never leaves a half-written file under ``path``.
+        The file is written atomically (:func:`granlp._atomic.atomic_write`): to a
+        unique temporary in the same directory, fsync-ed and renamed, so that ``path``
+        always holds a complete file (the previous one, or this one) and an
+        interrupted or failed save leaves nothing behind.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            ``.npz`` is appended if missing.
+
+        Returns
+        -------
+        str
+            The path written.
+
+        Raises
+        ------
+        granlp._atomic.AtomicWriteError
+            If the path is a directory or cannot be written (one line saying why).
         """
         path = os.fspath(path)
         if not path.endswith(".npz"):
             path += ".npz"
-        tmp = path + ".tmp.npz"
-        np.savez_compressed(tmp, **self.to_dict())
-        os.replace(tmp, path)
+        data = self.to_dict()
+        with atomic_write(path) as fh:
+            np.savez_compressed(fh, **data)
         return path
 
     @classmethod
