@@ -13,7 +13,7 @@ import pytest
 
 from granlp import Problem, SequentialBuilder, slab
 from granlp.ensemble import CheckpointError, load_result, run_chunk, run_ensemble
-from granlp.ensemble.cli import main as ensemble_main
+from granlp.cli.ensemble import main as ensemble_main
 from granlp.observables import (
     ChargeDistribution,
     ChargeFluctuations,

@@ -1,7 +1,7 @@
 """Ensembles: many networks of any sampler, on any executor, observables streamed.
 
 See :func:`run_ensemble` (API) and ``granlp ensemble`` (command line,
-:mod:`granlp.ensemble.cli`).
+:mod:`granlp.cli.ensemble`).
 """
 
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint

@@ -11,14 +11,14 @@ import argparse
 import importlib
 import sys
 
-from ._version import __version__
-from .errors import GranlpError
+from .._version import __version__
+from ..errors import GranlpError
 
 __all__ = ["main", "build_parser", "add_problem_arguments", "problem_from_args", "EXTRA_COMMANDS"]
 
 #: Modules that add sub-commands: each defines ``register(subparsers)`` and sets
 #: ``func`` (taking the parsed args, returning an exit code) on its parsers.
-EXTRA_COMMANDS = ("granlp.lp.cli", "granlp.ensemble.cli")
+EXTRA_COMMANDS = ("granlp.cli.lp", "granlp.cli.ensemble")
 
 
 def add_problem_arguments(parser, mu_default=None):
@@ -46,8 +46,8 @@ def add_problem_arguments(parser, mu_default=None):
 
 def problem_from_args(args):
     """Build the :class:`~granlp.Problem` described by :func:`add_problem_arguments`."""
-    from .geometry import heap, slab
-    from .problem import Problem
+    from ..geometry import heap, slab
+    from ..problem import Problem
 
     if args.geometry == "slab":
         overload = None
@@ -67,7 +67,7 @@ def problem_from_args(args):
 
 
 def _cmd_sample(args):
-    from .samplers import get_sampler
+    from ..samplers import get_sampler
 
     cls = get_sampler(args.sampler)
     problem = problem_from_args(args)
@@ -87,8 +87,8 @@ def _cmd_sample(args):
 
 
 def _cmd_check(args):
-    from .check import check
-    from .errors import NetworkFileError
+    from ..check import check
+    from ..errors import NetworkFileError
 
     try:
         report = check(args.file, rtol=args.rtol)
@@ -100,8 +100,8 @@ def _cmd_check(args):
 
 
 def _cmd_show(args):
-    from .network import load
-    from .plotting import plot_f_map
+    from ..network import load
+    from ..plotting import plot_f_map
 
     nets = load(args.file)
     if not 0 <= args.index < len(nets):
@@ -116,7 +116,7 @@ def _cmd_show(args):
 
 
 def _cmd_compare(args):
-    from .compare import DEFAULT_COUNTS, QUICK, compare, write_report
+    from ..compare import DEFAULT_COUNTS, QUICK, compare, write_report
 
     counts = dict(QUICK["counts"] if args.quick else DEFAULT_COUNTS)
     if args.quick:
@@ -158,7 +158,7 @@ def build_parser(sampler=None):
     s.add_argument("--progress", dest="progress", action="store_true", default=None, help="progress bar (default: when count >= 20)")
     s.add_argument("--no-progress", dest="progress", action="store_false")
     if sampler is not None:
-        from .samplers import get_sampler
+        from ..samplers import get_sampler
 
         get_sampler(sampler).add_arguments(s)
     s.set_defaults(func=_cmd_sample)
@@ -193,7 +193,7 @@ def build_parser(sampler=None):
             if e.name is not None and mod.startswith(e.name):
                 continue
             raise
-        m.register(sub, **({"sampler": sampler} if mod == "granlp.ensemble.cli" and sampler else {}))
+        m.register(sub, **({"sampler": sampler} if mod == "granlp.cli.ensemble" and sampler else {}))
     return p
 
 

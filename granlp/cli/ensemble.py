@@ -33,7 +33,7 @@ DEFAULT_OBSERVABLES = {
 
 def add_arguments(parser, sampler=None):
     """Add the ensemble options (and the options of ``sampler``, if given)."""
-    from ..cli import add_problem_arguments
+    from . import add_problem_arguments
 
     parser.add_argument("--sampler", default="sequential", help="sequential, lp-vertex, exact, uniform, qmodel")
     add_problem_arguments(parser)
@@ -154,9 +154,9 @@ def _fill_sampler_defaults(cls, args):
 
 def run_from_args(args):
     """Run the ``ensemble`` command; returns the exit code."""
-    from ..cli import problem_from_args
+    from . import problem_from_args
     from ..samplers import get_sampler
-    from .runner import load_result, run_ensemble
+    from ..ensemble.runner import load_result, run_ensemble
 
     if args.summary:
         res = load_result(args.summary)
@@ -216,8 +216,8 @@ def run_from_args(args):
 
 
 def main(argv=None):
-    """``python -m granlp.ensemble.cli ARGS``: the same as ``granlp ensemble ARGS``."""
-    from ..cli import main as granlp_main
+    """``granlp.cli.ensemble.main(ARGS)``: the same as ``granlp ensemble ARGS``."""
+    from . import main as granlp_main
 
     return granlp_main(["ensemble"] + list(sys.argv[1:] if argv is None else argv))
 

@@ -1,4 +1,4 @@
-"""Sub-commands ``granlp feasible`` and ``granlp envelope`` (registered by :mod:`granlp.cli`)."""
+"""Sub-commands ``granlp feasible`` and ``granlp envelope`` ."""
 
 import numpy as np
 
@@ -18,7 +18,7 @@ def _add_lp_arguments(p, backend="highs"):
 
 def register(subparsers):
     """Add ``feasible`` and ``envelope`` to the ``granlp`` parser."""
-    from ..cli import add_problem_arguments
+    from . import add_problem_arguments
 
     f = subparsers.add_parser(
         "feasible",
@@ -58,9 +58,9 @@ def _triples(items, flag):
 
 
 def cmd_feasible(args):
-    from ..cli import problem_from_args
+    from . import problem_from_args
     from ..network import load
-    from .formulation import LinearProgram
+    from ..lp.formulation import LinearProgram
 
     problem = problem_from_args(args)
     lp = LinearProgram(problem, backend=args.backend, method=args.method, time_limit=args.time_limit)
@@ -113,9 +113,9 @@ def cmd_feasible(args):
 
 
 def cmd_envelope(args):
-    from ..cli import problem_from_args
+    from . import problem_from_args
     from ..network import load
-    from .envelope import envelope, plot_envelope
+    from ..lp.envelope import envelope, plot_envelope
 
     problem = problem_from_args(args)
     env = envelope(problem, row=args.row, backend=args.backend, method=args.method, time_limit=args.time_limit,
