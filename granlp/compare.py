@@ -3,7 +3,8 @@
 For one geometry and contact law, each sampler (the faithful builder, the exact
 builder, LP vertices, the uniform hit-and-run sampler, and the scalar q-model as the
 baseline) draws an ensemble; the same observables are accumulated for all, and a
-Markdown/HTML report with a table and overlaid figures is written:
+report (``report.md`` and ``report.html`` with the same content, two figures) is
+written:
 
 - ``alpha``: apparent tail exponent of ``P(f) ~ exp(-c f^alpha)`` (fit window stated);
 - ``sigma_f``: standard deviation of ``f = C/<C(z)>``;
@@ -15,53 +16,209 @@ Markdown/HTML report with a table and overlaid figures is written:
 All statistics are over the bottom half of the piling, with delete-one-group
 jackknife errors over networks (for the Markov-chain sampler, consecutive samples
 are correlated: its errors are those of its thinned chain, see its diagnostics).
+The report records how it was made (granlp version, command line, seeds, each
+sampler's options, networks, wall and CPU time, date, platform), and says plainly
+whether the uniform chains converged.
+
+Examples
+--------
+>>> import granlp as gl
+>>> from granlp.compare import compare, write_report
+>>> pb = gl.Problem.create(gl.slab(10, 40), mu=0.3)
+>>> res = compare(pb, counts={"sequential": 40, "qmodel": 40}, seed=2)
+>>> path = write_report(res, "compare-report")      # doctest: +SKIP
 """
 
+import datetime
 import html
 import itertools
 import os
+import platform
+import shlex
+import sys
 import time
+import warnings
 
 import numpy as np
 
+from ._version import __version__
 from .network import Networks
 from .observables import ChargeDistribution, CollectionProfile, ContactStatus, StressField
 from .samplers import get_sampler
 
-__all__ = ["compare", "write_report", "default_options", "ComparisonResult", "QUICK", "DEFAULT_COUNTS"]
+__all__ = ["compare", "write_report", "default_options", "describe_problem", "chain_verdict",
+           "ComparisonResult", "QUICK", "DEFAULT_COUNTS", "RHAT_CONVERGED"]
 
 #: Networks per sampler for ``granlp compare`` (and ``--quick``).
 DEFAULT_COUNTS = {"sequential": 5000, "exact": 1000, "lp-vertex": 200, "uniform": 2000, "qmodel": 5000}
+#: The ``--quick`` piling and ensemble sizes.
 QUICK = {"width": 15, "depth": 100, "mu": 0.4,
          "counts": {"sequential": 2000, "exact": 300, "lp-vertex": 40, "uniform": 400, "qmodel": 2000}}
+#: Largest split R-hat of a converged set of chains (the uniform sampler's default).
+RHAT_CONVERGED = 1.01
+
+#: Progress bars appear only for a sampler that runs longer than this (seconds).
+PROGRESS_DELAY = 2.0
+
+_HEAD = ("sampler", "networks", "alpha (window)", "sigma_f", "<beta>(f=1)", "<beta>(f=3)", "K",
+         "at Coulomb edge", "open", "s/network")
+
+_METHODS = ("Errors: delete-one-group jackknife over networks (20 groups).  alpha: least-squares fit of "
+            "ln P(f) to ln A - c f^alpha over the stated window.  sigma_f: standard deviation of "
+            "f = C/<C(z)>.  <beta>: mean collection parameter of the beads with |Q1-Q2|/(Q1+Q2) > 0.1 "
+            "in the bin of f.  K = <sxx>/<szz> of the mean stress of eq. (15).  All over the bottom half "
+            "of the piling.  The q-model is scalar (no horizontal forces): K and contact statuses do not "
+            "apply.  s/network: wall-clock seconds per network in this run, one process, verification "
+            "by the shared checker included.")
 
 
 def default_options(problem, quick=False):
-    """Sampler options used by ``granlp compare``: the uniform chains store a network
-    every 25 sweeps after a burn-in of 1000 sweeps (``quick``: 5 and 200; a sweep is
-    one step per bead).  Whether that converged is reported (R-hat, ESS)."""
+    """Sampler options used by :func:`compare` when none are given.
+
+    The uniform chains store a network every 25 sweeps after a burn-in of 1000
+    sweeps (``quick``: 5 and 200), a sweep being one hit-and-run step per bead.
+    Whether that converged is reported (R-hat, ESS).
+
+    Parameters
+    ----------
+    problem : Problem
+        The piling (its number of beads sets the sweep).
+    quick : bool
+        The shorter chains of ``granlp compare --quick``.
+
+    Returns
+    -------
+    dict
+        Sampler name -> keyword arguments of its constructor.
+    """
     n = problem.n_beads
     thin, burn = (5, 200) if quick else (25, 1000)
     return {"uniform": {"chains": 4, "thin": thin * n, "burn_in": burn * n}}
 
 
-class ComparisonResult:
-    """Observables and costs of each sampler of a comparison (see :func:`compare`)."""
+def describe_problem(problem):
+    """A readable one-line description of a problem.
 
-    def __init__(self, problem, rows, observables, notes):
+    Parameters
+    ----------
+    problem : Problem
+
+    Returns
+    -------
+    str
+        For example ``"15 x 100 slab, free surface, mu = 0.4, b = 0"``.
+    """
+    g, law = problem.geometry, problem.law
+    p = dict(g.params)
+    if g.kind == "slab":
+        parts = [f"{g.width} x {g.depth} slab"]
+    elif g.kind == "heap":
+        parts = [f"heap of base {p.get('base', g.width)} ({g.depth} rows)"]
+    else:
+        parts = [f"{g.kind} of {g.n_beads} beads"]
+    lid = p.get("lid", 0.0)
+    if isinstance(lid, str):
+        parts.append("lid charges per bead")
+    elif float(lid) == 0.0:
+        parts.append("free surface")
+    else:
+        parts.append(f"lid C0 = {float(lid):g}")
+    if p.get("overload") is not None:
+        i0, dc = p["overload"]
+        parts.append(f"overload dC0 = {float(dc):g} on top bead {int(i0)}")
+    if g.weight != 1.0:
+        parts.append(f"bead weight {g.weight:g}")
+    if p.get("disorder"):
+        parts.append(f"contact angles 60 ± {float(p['disorder']):g} deg (seed {p.get('disorder_seed')})")
+    parts.append(f"mu = {law.mu:g}")
+    parts.append(f"b = {law.bias:g}")
+    return ", ".join(parts)
+
+
+def chain_verdict(diagnostics, rhat_max=RHAT_CONVERGED, networks=None):
+    """One readable line saying whether a set of Markov chains converged.
+
+    Parameters
+    ----------
+    diagnostics : dict
+        A chain sampler's diagnostics (``max_rhat``, ``min_ess_bulk``, ``chains``).
+    rhat_max : float
+        Largest split R-hat accepted as converged (default 1.01).
+    networks : int, optional
+        Stored networks, quoted with the effective sample size.
+
+    Returns
+    -------
+    converged : bool or None
+        None when the chains are too short to be diagnosed.
+    line : str
+        For example ``"converged (largest R-hat 1.003 <= 1.01, smallest bulk ESS
+        704 of 2000 networks, 4 chains)"``.
+    """
+    rhat = diagnostics.get("max_rhat", float("nan"))
+    ess = diagnostics.get("min_ess_bulk", float("nan"))
+    chains = diagnostics.get("chains")
+    of = f" of {networks} networks" if networks is not None else ""
+    ch = f", {chains} chains" if chains is not None else ""
+    if rhat != rhat:
+        return None, f"not diagnosed ({diagnostics.get('note', 'no R-hat available')}){ch}"
+    if rhat <= rhat_max:
+        return True, f"converged (largest R-hat {rhat:.3f} <= {rhat_max:g}, smallest bulk ESS {ess:.0f}{of}{ch})"
+    return False, (f"NOT converged (largest R-hat {rhat:.3f} > {rhat_max:g}, smallest bulk ESS {ess:.0f}{of}{ch}): "
+                   "its row is not yet a sample of the uniform measure; longer chains "
+                   "(burn-in, thinning, count) are needed")
+
+
+class ComparisonResult:
+    """Observables, costs and provenance of each sampler of a comparison.
+
+    Made by :func:`compare`; written by :func:`write_report`.
+
+    Attributes
+    ----------
+    problem : Problem
+        The piling and contact law compared on.
+    rows : list of dict
+        One table row per sampler (keys: the table's column names, values: text).
+    observables : dict
+        Sampler name -> ``{"P", "beta", "stress", "contacts"}`` observables.
+    notes : list of str
+        Skipped samplers, chain verdicts, warnings the samplers raised.
+    diagnostics : dict
+        Sampler name -> ``{"converged": bool or None, "verdict": str, ...}`` for
+        the Markov-chain samplers.
+    provenance : dict
+        How the comparison was made (version, command, seeds, options, times,
+        date, platform).
+    """
+
+    def __init__(self, problem, rows, observables, notes, diagnostics=None, provenance=None):
         self.problem = problem
         self.rows = rows
         self.observables = observables
         self.notes = notes
+        self.diagnostics = dict(diagnostics or {})
+        self.provenance = dict(provenance or {})
+
+    @property
+    def title(self):
+        """Readable title: ``"Sampler comparison: 15 x 100 slab, free surface, mu = 0.4, b = 0"``."""
+        return f"Sampler comparison: {describe_problem(self.problem)}"
 
     def table(self):
-        """The comparison table as Markdown."""
-        head = ("sampler", "networks", "alpha (window)", "sigma_f", "<beta>(f=1)", "<beta>(f=3)", "K",
-                "at Coulomb edge", "open", "s/network")
-        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        """The comparison table as Markdown.
+
+        Returns
+        -------
+        str
+        """
+        lines = ["| " + " | ".join(_HEAD) + " |", "|" + "---|" * len(_HEAD)]
         for r in self.rows:
-            lines.append("| " + " | ".join(r[k] for k in head) + " |")
+            lines.append("| " + " | ".join(r[k] for k in _HEAD) + " |")
         return "\n".join(lines)
+
+    def __repr__(self):
+        return f"<ComparisonResult: {describe_problem(self.problem)}; samplers {', '.join(r['sampler'] for r in self.rows)}>"
 
 
 def _fmt(est, digits=3):
@@ -71,42 +228,51 @@ def _fmt(est, digits=3):
     return f"{v:.{digits}f} ± {e:.{digits}f}" if np.isfinite(e) else f"{v:.{digits}f}"
 
 
-def compare(problem, counts=None, seed=0, options=None, progress=False, chunk=20, quick=False):
-    """Run each sampler on ``problem`` and accumulate the comparison observables.
+def _command_line():
+    argv = list(sys.argv)
+    if not argv or argv[0] in ("", "-", "-c"):
+        return "python (interactive, a string or standard input)"
+    prog = os.path.basename(argv[0])
+    if prog in ("granlp", "__main__.py", "cli.py") or prog.startswith("granlp"):
+        argv[0] = "granlp"
+    return shlex.join(argv)
 
-    Parameters
-    ----------
-    problem : Problem
-    counts : dict, optional
-        Sampler name -> networks (default :data:`DEFAULT_COUNTS`).  A sampler that
-        is not available in this version of granlp is skipped with a note.
-    seed : int
-        Root seed; sampler ``k`` uses ``SeedSequence(seed).spawn(...)[k]``.
-    options : dict, optional
-        Sampler name -> keyword arguments of its constructor (default
-        :func:`default_options`).
-    quick : bool
-        Use the quick default options.
 
-    Returns
-    -------
-    ComparisonResult
-    """
-    counts = dict(DEFAULT_COUNTS if counts is None else counts)
-    options = default_options(problem, quick) if options is None else options
-    seeds = np.random.SeedSequence(seed).spawn(len(counts))
-    rows, observables, notes = [], {}, []
-    for ss, (name, n) in zip(seeds, counts.items()):
-        try:
-            cls = get_sampler(name)
-        except ValueError as e:
-            notes.append(f"{name}: skipped ({e})")
-            continue
-        sampler = cls(problem, **options.get(name, {}))
-        obs = {"P": ChargeDistribution(), "beta": CollectionProfile(), "stress": StressField(), "contacts": ContactStatus(depth="bottom-half")}
-        t0 = time.perf_counter()
-        gen = sampler.sample(n, seed=ss, progress=progress)
-        got = 0
+def _seed_text(ss):
+    ent = ss.entropy
+    return f"SeedSequence(entropy={ent}, spawn_key={tuple(int(k) for k in ss.spawn_key)})"
+
+
+def _platform():
+    import numba
+    import scipy
+
+    return (f"{platform.platform()}, Python {platform.python_version()}, numpy {np.__version__}, "
+            f"scipy {scipy.__version__}, numba {numba.__version__}, {os.cpu_count()} CPUs")
+
+
+def _options_text(opts):
+    if not opts:
+        return "defaults"
+    return ", ".join(f"{k}={v!r}" for k, v in opts.items())
+
+
+def _run_one(sampler, n, ss, chunk, progress, obs):
+    """Draw ``n`` networks into ``obs``; returns (networks, wall s, cpu s, warnings)."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=n, desc=f"{sampler.name:>10}", unit="net", delay=PROGRESS_DELAY,
+                   leave=False, file=sys.stderr)
+    got = 0
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        # the chain sampler runs its chains before the first network comes out: let
+        # it show its own progress; the others are counted here
+        inner = progress if getattr(sampler, "name", "") == "uniform" else False
+        gen = sampler.sample(n, seed=ss, progress=inner)
         while True:
             part = list(itertools.islice(gen, chunk))
             if not part:
@@ -115,76 +281,260 @@ def compare(problem, counts=None, seed=0, options=None, progress=False, chunk=20
             got += len(nets)
             for ob in obs.values():
                 ob.accumulate(nets)
-        dt = time.perf_counter() - t0
+            if bar is not None:
+                bar.update(len(nets))
+    if bar is not None:
+        bar.close()
+    return got, time.perf_counter() - t0, time.process_time() - c0, list(caught)
+
+
+def compare(problem, counts=None, seed=0, options=None, progress=False, chunk=20, quick=False, command=None):
+    """Run each sampler on ``problem`` and accumulate the comparison observables.
+
+    Parameters
+    ----------
+    problem : Problem
+        The piling and contact law.
+    counts : dict, optional
+        Sampler name -> networks (default :data:`DEFAULT_COUNTS`).  A sampler that
+        is not available in this version of granlp is skipped with a note.
+    seed : int
+        Root seed; sampler ``k`` uses ``SeedSequence(seed).spawn(len(counts))[k]``.
+    options : dict, optional
+        Sampler name -> keyword arguments of its constructor (default
+        :func:`default_options`).
+    progress : bool
+        A progress bar per sampler (on standard error), shown only for a sampler
+        that runs longer than :data:`PROGRESS_DELAY` seconds.
+    chunk : int
+        Networks accumulated at a time.
+    quick : bool
+        Use the quick default options (shorter uniform chains).
+    command : str, optional
+        The command line recorded in the provenance (default: this process's).
+
+    Returns
+    -------
+    ComparisonResult
+        Table rows, observables, notes, chain diagnostics and provenance.  No
+        warning is issued: a sampler's warnings (for example the uniform chains'
+        ``ConvergenceWarning``) become notes and chain verdicts.
+
+    Examples
+    --------
+    >>> import granlp as gl
+    >>> pb = gl.Problem.create(gl.slab(10, 40), mu=0.3)
+    >>> res = compare(pb, counts={"sequential": 40, "qmodel": 40}, seed=2)
+    >>> [r["sampler"] for r in res.rows]
+    ['sequential', 'qmodel']
+    """
+    counts = dict(DEFAULT_COUNTS if counts is None else counts)
+    options = default_options(problem, quick) if options is None else options
+    seeds = np.random.SeedSequence(seed).spawn(len(counts))
+    rows, observables, notes, diagnostics, runs = [], {}, [], {}, []
+    date = datetime.datetime.now(datetime.timezone.utc)
+    T0, C0 = time.perf_counter(), time.process_time()
+    for ss, (name, n) in zip(seeds, counts.items()):
+        try:
+            cls = get_sampler(name)
+        except ValueError as e:
+            notes.append(f"{name}: skipped ({e})")
+            continue
+        sampler = cls(problem, **options.get(name, {}))
+        obs = {"P": ChargeDistribution(), "beta": CollectionProfile(), "stress": StressField(),
+               "contacts": ContactStatus(depth="bottom-half")}
+        got, dt, dc, caught = _run_one(sampler, n, ss, chunk, progress, obs)
         observables[name] = obs
         diag = getattr(sampler, "diagnostics", None)
-        if isinstance(diag, dict) and "max_rhat" in diag:
-            notes.append(f"{name}: chain diagnostics max R-hat {diag['max_rhat']:.3f}, smallest bulk ESS "
-                         f"{diag.get('min_ess_bulk', float('nan')):.0f} (of {got} stored networks)")
+        if isinstance(diag, dict) and ("max_rhat" in diag or "note" in diag):
+            ok, line = chain_verdict(diag, getattr(sampler, "rhat_warn", RHAT_CONVERGED), got)
+            diagnostics[name] = {"converged": ok, "verdict": line,
+                                 **{k: diag[k] for k in ("max_rhat", "min_ess_bulk", "chains", "per_chain") if k in diag}}
+            notes.append(f"{name} chains: {line}.")
+        for w in caught:
+            if getattr(w.category, "__name__", "") == "ConvergenceWarning" and name in diagnostics:
+                continue  # said by the verdict
+            notes.append(f"{name}: {w.category.__name__}: {w.message}")
+        sopts = sampler.options() if hasattr(sampler, "options") else {}
+        runs.append({"sampler": name, "networks": got, "seed": _seed_text(ss), "options": sopts,
+                     "wall_seconds": dt, "cpu_seconds": dc})
         fit = obs["P"].tail_fit()
         scalar = name == "qmodel"
         op, ed = obs["contacts"].fraction_open(), obs["contacts"].fraction_at_limit()
         K = obs["stress"].constitutive_fit(region="bottom-half", terms=("K",))["K"]
+        beta = obs["beta"]
+        j3 = np.searchsorted(beta.edges, 3.0, side="right") - 1
         rows.append({
             "sampler": name,
             "networks": str(got),
-            "alpha (window)": f"{fit.alpha:.2f} ± {fit.alpha_err:.2f} (f in [{fit.window[0]:.2g}, {fit.window[1]:.2g}])",
+            "alpha (window)": (f"{fit.alpha:.2f} ± {fit.alpha_err:.2f} (f in [{fit.window[0]:.2g}, {fit.window[1]:.2g}])"
+                               if np.isfinite(fit.alpha) and fit.window[1] > fit.window[0] else "- (tail too short)"),
             "sigma_f": _fmt(obs['P'].sigma_f(), 4),
-            "<beta>(f=1)": _fmt(obs["beta"].at(1.0), 2),
-            "<beta>(f=3)": _fmt(obs["beta"].at(3.0), 2) if obs["beta"].state["count"].sum(axis=0)[np.searchsorted(obs["beta"].edges, 3.0, side="right") - 1] >= 10 else "- (too few beads)",
+            "<beta>(f=1)": _fmt(beta.at(1.0), 2),
+            "<beta>(f=3)": _fmt(beta.at(3.0), 2) if beta.state["count"].sum(axis=0)[j3] >= 10 else "- (too few beads)",
             "K": "- (scalar model)" if scalar else _fmt(K, 4),
             "at Coulomb edge": "-" if scalar else _fmt(ed, 3),
             "open": "-" if scalar else _fmt(op, 3),
             "s/network": f"{dt / max(got, 1):.4f}",
         })
-    return ComparisonResult(problem, rows, observables, notes)
+    provenance = {
+        "granlp": __version__,
+        "command": command if command is not None else _command_line(),
+        "seed": seed,
+        "samplers": runs,
+        "wall_seconds": time.perf_counter() - T0,
+        "cpu_seconds": time.process_time() - C0,
+        "date": date.strftime("%Y-%m-%d %H:%M UTC"),
+        "platform": _platform(),
+    }
+    return ComparisonResult(problem, rows, observables, notes, diagnostics, provenance)
+
+
+def _provenance_items(prov):
+    """``(label, text)`` pairs of the provenance, in the report's order."""
+    items = [("granlp", str(prov.get("granlp", "?"))),
+             ("command", str(prov.get("command", "?"))),
+             ("root seed", f"{prov.get('seed')} (sampler k draws from SeedSequence(seed).spawn(n)[k])")]
+    for r in prov.get("samplers", []):
+        items.append((f"{r['sampler']}",
+                      f"{r['networks']} networks, {r['wall_seconds']:.1f} s wall, {r['cpu_seconds']:.1f} s CPU; "
+                      f"seed {r['seed']}; options: {_options_text(r['options'])}"))
+    items += [("total time", f"{prov.get('wall_seconds', float('nan')):.1f} s wall, "
+                             f"{prov.get('cpu_seconds', float('nan')):.1f} s CPU"),
+              ("date", str(prov.get("date", "?"))),
+              ("platform", str(prov.get("platform", "?")))]
+    return items
+
+
+def _report_blocks(result):
+    """The report's content, once: a list of blocks rendered to Markdown and HTML."""
+    blocks = [("h1", result.title), ("table", _HEAD, [[r[k] for k in _HEAD] for r in result.rows]),
+              ("p", _METHODS)]
+    if result.notes:
+        blocks += [("h2", "Notes"), ("ul", list(result.notes))]
+    blocks += [("h2", "Figures"),
+               ("img", "pf.png", "P(f) of each sampler, bottom half, log scale, with the mean field 4 f exp(-2f)"),
+               ("img", "beta.png", "<beta>(f) of each sampler, bottom half")]
+    blocks += [("h2", "How this report was made"), ("dl", _provenance_items(result.provenance))]
+    return blocks
+
+
+def _markdown(blocks):
+    out = []
+    for b in blocks:
+        kind = b[0]
+        if kind == "h1":
+            out.append(f"# {b[1]}")
+        elif kind == "h2":
+            out.append(f"## {b[1]}")
+        elif kind == "p":
+            out.append(b[1])
+        elif kind == "ul":
+            out.append("\n".join(f"- {x}" for x in b[1]))
+        elif kind == "dl":
+            out.append("\n".join(f"- **{k}**: {v}" for k, v in b[1]))
+        elif kind == "table":
+            head, rows = b[1], b[2]
+            lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+            lines += ["| " + " | ".join(r) + " |" for r in rows]
+            out.append("\n".join(lines))
+        elif kind == "img":
+            out.append(f"![{b[2]}]({b[1]})")
+    return "\n\n".join(out) + "\n"
+
+
+_CSS = ("body{font-family:sans-serif;max-width:72em;margin:1em auto;padding:0 1em;line-height:1.4}"
+        "table{border-collapse:collapse;font-size:0.9em}td,th{border:1px solid #999;padding:3px 6px}"
+        "th{background:#eee}td{text-align:right}td:first-child{text-align:left}"
+        "img{max-width:48%;margin:0.5em 0.5%}dt{font-weight:bold}dd{margin:0 0 0.4em 1.5em}")
+
+
+def _html(blocks):
+    e = html.escape
+    title = next(b[1] for b in blocks if b[0] == "h1")
+    out = ["<!doctype html>", "<html lang='en'><head><meta charset='utf-8'>",
+           f"<title>{e(title)}</title><style>{_CSS}</style></head><body>"]
+    figs = []
+    for b in blocks:
+        kind = b[0]
+        if kind != "img" and figs:
+            out.append("<p>" + " ".join(figs) + "</p>")
+            figs = []
+        if kind == "h1":
+            out.append(f"<h1>{e(b[1])}</h1>")
+        elif kind == "h2":
+            out.append(f"<h2>{e(b[1])}</h2>")
+        elif kind == "p":
+            out.append(f"<p>{e(b[1])}</p>")
+        elif kind == "ul":
+            out.append("<ul>" + "".join(f"<li>{e(x)}</li>" for x in b[1]) + "</ul>")
+        elif kind == "dl":
+            out.append("<dl>" + "".join(f"<dt>{e(k)}</dt><dd>{e(v)}</dd>" for k, v in b[1]) + "</dl>")
+        elif kind == "table":
+            head = "".join(f"<th>{e(h)}</th>" for h in b[1])
+            body = "".join("<tr>" + "".join(f"<td>{e(v)}</td>" for v in r) + "</tr>" for r in b[2])
+            out.append(f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
+        elif kind == "img":
+            figs.append(f"<img src='{e(b[1])}' alt='{e(b[2])}' title='{e(b[2])}'>")
+    if figs:
+        out.append("<p>" + " ".join(figs) + "</p>")
+    out.append("</body></html>")
+    return "\n".join(out) + "\n"
+
+
+def _write_text(path, text):
+    tmp = f"{path}.{os.getpid()}.tmp"
+    with open(tmp, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
 
 
 def write_report(result, out_dir, title=None):
-    """Write ``report.md``, ``report.html`` and the overlaid figures into ``out_dir``.
+    """Write ``report.md``, ``report.html`` and the figures ``pf.png``, ``beta.png``.
 
-    Returns the path of the Markdown report.
+    Both reports hold the same content: title, table, methods, notes (chain
+    verdicts), the two figures, and how the report was made (provenance).
+
+    Parameters
+    ----------
+    result : ComparisonResult
+        From :func:`compare`.
+    out_dir : str or path
+        Folder, created if missing.
+    title : str, optional
+        Replaces the default title (:attr:`ComparisonResult.title`).
+
+    Returns
+    -------
+    str
+        The path of ``report.md``.
     """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    out_dir = os.fspath(out_dir)
     os.makedirs(out_dir, exist_ok=True)
-    pb = result.problem
-    g = pb.geometry
-    title = title or f"Sampler comparison: {g.kind} {g.params}, mu = {pb.law.mu:g}, b = {pb.law.bias:g}"
+    sub = describe_problem(result.problem)
     fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
-    for k, (name, obs) in enumerate(result.observables.items()):
-        obs["P"].plot(ax=ax, mean_field=k == 0, label=name, fmt="o-", ms=2, lw=0.8)
-    ax.set_ylim(1e-5, 3)
+    for name, obs in result.observables.items():
+        obs["P"].plot(ax=ax, label=name, fmt="o-", ms=2, lw=0.8)
     ax.legend(fontsize=8)
-    ax.set_title("P(f), bottom half")
+    ax.set_title(f"P(f), bottom half\n{sub}", fontsize=10)
     fig.savefig(os.path.join(out_dir, "pf.png"), dpi=120)
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
     for name, obs in result.observables.items():
         obs["beta"].plot(ax=ax, label=name, ms=2, lw=0.8)
-    ax.set_xlabel("f")
-    ax.set_ylabel(r"$\langle\beta\rangle$")
     ax.legend(fontsize=8)
-    ax.set_title(r"$\langle\beta\rangle(f)$, $|Q_1-Q_2|/(Q_1+Q_2) > 0.1$, bottom half")
+    ax.set_title(r"$\langle\beta\rangle(f)$, $|Q_1-Q_2|/(Q_1+Q_2) > 0.1$, bottom half" + f"\n{sub}", fontsize=10)
     fig.savefig(os.path.join(out_dir, "beta.png"), dpi=120)
     plt.close(fig)
-    notes = "".join(f"- {n}\n" for n in result.notes)
-    md = (f"# {title}\n\n{result.table()}\n\n"
-          "Errors: delete-one-group jackknife over networks (20 groups).  alpha: least-squares fit of "
-          "ln P(f) to ln A - c f^alpha over the stated window.  The q-model is scalar (no horizontal "
-          "forces): K and contact statuses do not apply.\n\n"
-          f"{notes}\n![P(f)](pf.png)\n\n![beta(f)](beta.png)\n")
+    blocks = _report_blocks(result)
+    if title is not None:
+        blocks[0] = ("h1", title)
     path = os.path.join(out_dir, "report.md")
-    with open(path, "w") as fh:
-        fh.write(md)
-    rows = "".join("<tr>" + "".join(f"<td>{html.escape(v)}</td>" for v in r.values()) + "</tr>" for r in result.rows)
-    head = "".join(f"<th>{html.escape(k)}</th>" for k in (result.rows[0] if result.rows else {}))
-    with open(os.path.join(out_dir, "report.html"), "w") as fh:
-        fh.write(f"<!doctype html><meta charset='utf-8'><title>{html.escape(title)}</title>"
-                 f"<h1>{html.escape(title)}</h1><table border=1 cellpadding=4><tr>{head}</tr>{rows}</table>"
-                 f"<ul>{''.join(f'<li>{html.escape(n)}</li>' for n in result.notes)}</ul>"
-                 "<p><img src='pf.png'> <img src='beta.png'></p>")
+    _write_text(path, _markdown(blocks))
+    _write_text(os.path.join(out_dir, "report.html"), _html(blocks))
     return path

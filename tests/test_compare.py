@@ -1,7 +1,9 @@
+import re
+import warnings
 
 import granlp as gl
 from granlp.cli import main
-from granlp.compare import compare, write_report
+from granlp.compare import chain_verdict, compare, describe_problem, write_report
 from granlp.observables import ContactStatus
 
 
@@ -35,3 +37,53 @@ def test_compare_cli(tmp_path, capsys):
     assert main(["compare", "--quick", "--samplers", "sequential", "qmodel", "--scale", "0.1", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "| sequential | 200 |" in out and "| qmodel | 200 |" in out
+
+
+def _tiny_uniform_compare():
+    pb = gl.Problem.create(gl.slab(6, 10), 0.4)
+    opts = {"uniform": {"chains": 2, "thin": 60, "burn_in": 60}}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no raw warning line reaches the user
+        return compare(pb, counts={"sequential": 20, "uniform": 8}, seed=3, options=opts, command="granlp compare --test")
+
+
+def test_compare_report_provenance_and_same_content(tmp_path):
+    res = _tiny_uniform_compare()
+    assert res.title == "Sampler comparison: 6 x 10 slab, free surface, mu = 0.4, b = 0"
+    verdict = res.diagnostics["uniform"]
+    assert verdict["converged"] in (True, False) and verdict["verdict"].startswith(("converged", "NOT converged"))
+    assert any(n.startswith("uniform chains: ") for n in res.notes)
+    path = write_report(res, tmp_path)
+    md = open(path, encoding="utf-8").read()
+    page = open(tmp_path / "report.html", encoding="utf-8").read()
+    text = re.sub(r"<[^>]+>", " ", page)
+    import html as _html
+
+    text = _html.unescape(text)
+    prov = res.provenance
+    for must in ("granlp", gl.__version__, "granlp compare --test", "root seed", "spawn_key=(1,)",
+                 "thin=60", "burn_in=60", "s wall", "s CPU", prov["date"], prov["platform"],
+                 "delete-one-group jackknife", res.title, verdict["verdict"]):
+        assert must in md, must
+        assert must in text, must
+    assert "{'width'" not in md and "{'width'" not in page
+    assert md.count("](pf.png)") == 1 and "src='pf.png'" in page and "src='beta.png'" in page
+    for r in prov["samplers"]:
+        assert r["wall_seconds"] > 0 and r["networks"] > 0
+
+
+def test_chain_verdict_lines():
+    ok, line = chain_verdict({"max_rhat": 1.003, "min_ess_bulk": 704.0, "chains": 4}, networks=2000)
+    assert ok is True and line.startswith("converged (largest R-hat 1.003 <= 1.01, smallest bulk ESS 704 of 2000")
+    ok, line = chain_verdict({"max_rhat": 1.07, "min_ess_bulk": 40.0, "chains": 4})
+    assert ok is False and line.startswith("NOT converged (largest R-hat 1.070 > 1.01")
+    ok, line = chain_verdict({"note": "fewer than 4 networks per chain"})
+    assert ok is None and "not diagnosed" in line
+
+
+def test_describe_problem():
+    assert describe_problem(gl.Problem.create(gl.slab(15, 1000), 0.4)) == "15 x 1000 slab, free surface, mu = 0.4, b = 0"
+    text = describe_problem(gl.Problem.create(gl.heap(11, lid=1.0), 0.2, 1.275))
+    assert text.startswith("heap of base 11 (") and "lid C0 = 1" in text and text.endswith("mu = 0.2, b = 1.275")
+    text = describe_problem(gl.Problem.create(gl.slab(8, 10, overload=(3, 10.0), weight=0.0), 0.4))
+    assert "overload dC0 = 10 on top bead 3" in text and "bead weight 0" in text

@@ -329,3 +329,16 @@ def _axes(ax):
 
         _, ax = plt.subplots()
     return ax
+
+
+def _reference_line(ax, gid, *args, **kwargs):
+    """Draw a reference curve (``ax.plot(*args, **kwargs)``) once per Axes.
+
+    Observables plotted one after the other on the same Axes (one per sampler)
+    share one reference curve and one legend entry.
+    """
+    if any(line.get_gid() == gid for line in ax.lines):
+        return None
+    (line,) = ax.plot(*args, **kwargs)
+    line.set_gid(gid)
+    return line

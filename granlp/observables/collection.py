@@ -122,12 +122,28 @@ class CollectionProfile(Observable):
         return self.mean()[j]
 
     def plot(self, ax=None, min_count=10, **kwargs):
-        """``<beta>(f)`` with error bars (bins with fewer than ``min_count`` beads hidden)."""
+        """``<beta>(f)`` with error bars.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw on (default: a new figure); one call per ensemble.
+        min_count : int
+            Bins with fewer beads are not drawn.
+        **kwargs
+            Passed to :meth:`matplotlib.axes.Axes.errorbar`.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+            With a dotted line at ``beta = 1`` (frictionless), drawn once per Axes.
+        """
         ax = _axes(ax)
         m, e = self.mean()
         ok = self.state["count"].sum(axis=0) >= min_count
         ax.errorbar(self.centers[ok], m[ok], yerr=e[ok], fmt=kwargs.pop("fmt", "o-"), ms=kwargs.pop("ms", 3), **kwargs)
-        ax.axhline(1.0, color="k", lw=0.5, ls=":")
+        if not any(line.get_gid() == "granlp-beta-1" for line in ax.lines):
+            ax.axhline(1.0, color="k", lw=0.5, ls=":").set_gid("granlp-beta-1")
         ax.set_xlabel(r"$f = C/\langle C(z)\rangle$")
         ax.set_ylabel(r"$\langle\beta\rangle$")
         return ax

@@ -18,7 +18,7 @@ units of the bead weight; ``f``, ``q~`` and ``P`` are dimensionless.
 
 import numpy as np
 
-from .base import DEFAULT_GROUPS, Observable, _axes, depth_rows
+from .base import DEFAULT_GROUPS, Observable, _axes, _reference_line, depth_rows
 from .fits import fit_stretched_tail, resolve_window
 
 __all__ = [
@@ -249,17 +249,38 @@ class ChargeDistribution(_Histogram):
         return full
 
     def plot(self, ax=None, mean_field=True, log=True, **kwargs):
-        """``P(f)`` with error bars on a log-linear scale (Fig. 4); returns the Axes.
+        """``P(f)`` with error bars on a log-linear scale (Fig. 4).
 
-        ``mean_field`` overlays eq. (9) ``4 f exp(-2 f)`` (dashed).
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw on (default: a new figure).  Several ensembles can be drawn
+            on one Axes, one call each: the mean field is drawn once.
+        mean_field : bool
+            Overlay eq. (9), ``4 f exp(-2 f)`` (dashed), once per Axes, down to
+            the smallest ``P`` of the data (so that the data set the axis limits).
+        log : bool
+            Logarithmic ``P`` axis (default).
+        **kwargs
+            Passed to :meth:`matplotlib.axes.Axes.errorbar` (``label``, ``fmt``,
+            ``ms``, ...).
+
+        Returns
+        -------
+        matplotlib.axes.Axes
         """
         ax = _axes(ax)
         P, err = self.pdf()
         ok = P > 0
         ax.errorbar(self.centers[ok], P[ok], yerr=err[ok], fmt=kwargs.pop("fmt", "o"), ms=kwargs.pop("ms", 3), **kwargs)
-        if mean_field:
+        if mean_field and ok.any():
+            # drawn where it is above the smallest value shown, so that it does not
+            # stretch the log axis far below the data (4 f exp(-2f) = 8e-8 at f = 10)
             f = np.linspace(0, self.edges[-1], 400)
-            ax.plot(f, mean_field_pdf(f), "k--", lw=1, label=r"$4f\,e^{-2f}$ (eq. 9)")
+            pmf = mean_field_pdf(f)
+            keep = (pmf >= P[ok].min()) | (f <= 1.0)
+            f, pmf = f[keep], pmf[keep]
+            _reference_line(ax, "granlp-mean-field", f, pmf, "k--", lw=1, label=r"$4f\,e^{-2f}$ (eq. 9)")
         if log:
             ax.set_yscale("log")
         ax.set_xlabel(r"$f = C/\langle C(z)\rangle$")
@@ -306,12 +327,27 @@ class RedistributionDistribution(_Histogram):
         return float(self.edges[nz[0]]), float(self.edges[nz[-1] + 1])
 
     def plot(self, ax=None, flat=True, **kwargs):
-        """``Pi(q~)`` with error bars (Fig. 5); ``flat`` draws the q-model's ``Pi = 1``."""
+        """``Pi(q~)`` with error bars (Fig. 5).
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw on (default: a new figure).
+        flat : bool
+            Draw the q-model's ``Pi = 1`` (dashed), once per Axes.
+        **kwargs
+            Passed to :meth:`matplotlib.axes.Axes.errorbar`.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
         ax = _axes(ax)
         P, err = self.pdf()
         ax.errorbar(self.centers, P, yerr=err, fmt=kwargs.pop("fmt", "o-"), ms=kwargs.pop("ms", 3), **kwargs)
         if flat:
-            ax.axhline(1.0, color="k", ls="--", lw=1, label=r"q-model $\Pi = 1$")
+            _reference_line(ax, "granlp-qmodel-flat", [0.0, 1.0], [1.0, 1.0], color="k", ls="--", lw=1,
+                            label=r"q-model $\Pi = 1$")
         ax.set_xlabel(r"$\tilde q = q/C$")
         ax.set_ylabel(r"$\Pi(\tilde q)$")
         return ax
