@@ -41,6 +41,7 @@ import warnings
 
 import numpy as np
 
+from ._atomic import atomic_savefig, atomic_write_text
 from ._version import __version__
 from .network import Networks
 from .observables import ChargeDistribution, CollectionProfile, ContactStatus, StressField
@@ -482,17 +483,11 @@ def _html(blocks):
     return "\n".join(out) + "\n"
 
 
-def _write_text(path, text):
-    tmp = f"{path}.{os.getpid()}.tmp"
-    with open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-
-
 def write_report(result, out_dir, title=None):
     """Write ``report.md``, ``report.html`` and the figures ``pf.png``, ``beta.png``.
 
-    Both reports hold the same content: title, table, methods, notes (chain
+    Every file is written atomically (complete or absent).  Both reports hold the
+    same content: title, table, methods, notes (chain
     verdicts), the two figures, and how the report was made (provenance).
 
     Parameters
@@ -522,19 +517,19 @@ def write_report(result, out_dir, title=None):
         obs["P"].plot(ax=ax, label=name, fmt="o-", ms=2, lw=0.8)
     ax.legend(fontsize=8)
     ax.set_title(f"P(f), bottom half\n{sub}", fontsize=10)
-    fig.savefig(os.path.join(out_dir, "pf.png"), dpi=120)
+    atomic_savefig(fig, os.path.join(out_dir, "pf.png"), dpi=120)
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
     for name, obs in result.observables.items():
         obs["beta"].plot(ax=ax, label=name, ms=2, lw=0.8)
     ax.legend(fontsize=8)
     ax.set_title(r"$\langle\beta\rangle(f)$, $|Q_1-Q_2|/(Q_1+Q_2) > 0.1$, bottom half" + f"\n{sub}", fontsize=10)
-    fig.savefig(os.path.join(out_dir, "beta.png"), dpi=120)
+    atomic_savefig(fig, os.path.join(out_dir, "beta.png"), dpi=120)
     plt.close(fig)
     blocks = _report_blocks(result)
     if title is not None:
         blocks[0] = ("h1", title)
     path = os.path.join(out_dir, "report.md")
-    _write_text(path, _markdown(blocks))
-    _write_text(os.path.join(out_dir, "report.html"), _html(blocks))
+    atomic_write_text(path, _markdown(blocks))
+    atomic_write_text(os.path.join(out_dir, "report.html"), _html(blocks))
     return path

@@ -183,7 +183,8 @@ def build_parser(sampler=None):
     m.add_argument("--scale", type=float, default=1.0, help="multiply every ensemble size (default 1)")
     m.add_argument("--seed", type=int, default=0)
     m.add_argument("--out", default="compare-report", help="output folder (default compare-report/)")
-    m.add_argument("--progress", action="store_true")
+    m.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
+                   help="a progress bar per sampler that runs longer than 2 s (default; --no-progress: none)")
     m.set_defaults(func=_cmd_compare)
 
     for mod in EXTRA_COMMANDS:
