@@ -21,7 +21,7 @@ import numpy as np
 
 from .equations import contact_margins, equilibrium_residuals, normal_tangential
 from .errors import NetworkViolationError
-from .network import Networks, load
+from .network import Networks, iter_load, load
 
 __all__ = ["CheckReport", "check", "verify", "check_file", "RTOL", "ATOL", "SCALAR_SAMPLERS"]
 
@@ -116,7 +116,7 @@ def check(networks, rtol=RTOL, atol=ATOL):
     CheckReport
     """
     if isinstance(networks, (str, os.PathLike)):
-        networks = load(networks)
+        return _check_path(networks, rtol, atol)
     if not isinstance(networks, Networks):
         raise TypeError("check() takes Networks or a file path")
     g = networks.geometry
@@ -193,3 +193,30 @@ def verify(networks, rtol=RTOL, atol=ATOL):
 def check_file(path, rtol=RTOL, atol=ATOL):
     """Check a ``.npz`` network file; see :func:`check`."""
     return check(os.fspath(path), rtol=rtol, atol=atol)
+
+
+def _check_path(path, rtol, atol):
+    """Check a file batch by batch (:func:`granlp.network.iter_load`): memory stays
+    bounded whatever the number of networks; the report is that of the whole file."""
+    parts = []
+    for start, nets in iter_load(path):
+        rep = check(nets, rtol=rtol, atol=atol)
+        parts.append((start, rep))
+    if len(parts) == 1:
+        return parts[0][1]
+    worst = None
+    for start, rep in parts:
+        if rep.worst is not None and (worst is None or rep.worst[4] > worst[4]):
+            worst = (rep.worst[0] + start,) + tuple(rep.worst[1:])
+    reps = [rep for _, rep in parts]
+    return CheckReport(
+        ok=all(r.ok for r in reps),
+        n_networks=sum(r.n_networks for r in reps),
+        n_bad_networks=sum(r.n_bad_networks for r in reps),
+        n_violations=sum(r.n_violations for r in reps),
+        max_residual={k: max(r.max_residual[k] for r in reps) for k in reps[0].max_residual},
+        worst=worst,
+        bad_networks=np.concatenate([np.asarray(r.bad_networks, dtype=int) + s for s, r in parts]),
+        rtol=rtol,
+        atol=atol,
+    )

@@ -6,10 +6,19 @@ MODEL.md and :mod:`granlp.equations`.
 """
 
 import json
+import math
 import os
+import struct
 import zipfile
+import zlib
 
 import numpy as np
+import numpy.lib.format as npformat
+
+try:  # the .npy 3.0 header reader (numpy >= 2 keeps it private)
+    from numpy.lib import _format_impl as _npformat_impl
+except ImportError:  # pragma: no cover
+    _npformat_impl = npformat
 
 from ._atomic import atomic_write
 from ._version import __version__
@@ -19,7 +28,8 @@ from .errors import InvalidParameterError, NetworkFileError
 from .geometry import Geometry
 from .problem import Problem
 
-__all__ = ["Networks", "incoming", "cascade", "load", "FORCE_KEYS"]
+__all__ = ["Networks", "incoming", "cascade", "load", "iter_load", "FORCE_KEYS", "MAX_LOAD_BYTES", "MAX_MEMBERS",
+           "MAX_TEXT_CHARS", "MAX_EFFORT_COLUMNS", "STREAM_BYTES"]
 
 #: The per-bead unknowns, in the order used everywhere.
 FORCE_KEYS = ("q1", "q2", "s1", "s2")
@@ -118,6 +128,10 @@ class Networks:
             raise TypeError("problem must be a granlp.Problem")
         arrays = []
         for name, a in zip(FORCE_KEYS, (q1, q2, s1, s2)):
+            a = np.asarray(a)
+            if a.dtype.kind not in "biuf":
+                kind = "complex numbers" if a.dtype.kind == "c" else f"{a.dtype}"
+                raise InvalidParameterError(f"{name} must hold real numbers (forces in units of the bead weight), got {kind}")
             a = np.array(a, dtype=float)
             if a.ndim == 2:
                 a = a[None]
@@ -139,8 +153,30 @@ class Networks:
         return self.q1.shape[0]
 
     def __getitem__(self, k):
+        """Network ``k`` (an int: a :class:`Networks` of one network; negative counts
+        from the end; out of range raises :class:`IndexError`), or the networks
+        selected by a slice, an integer array or a boolean mask."""
+        n = len(self)
+        if isinstance(k, (bool, np.bool_)):
+            raise TypeError("Networks indices must be integers, slices or arrays, not bool")
         if isinstance(k, (int, np.integer)):
-            k = slice(int(k), int(k) + 1 if int(k) != -1 else None)
+            j = int(k)
+            if not -n <= j < n:
+                raise IndexError(f"network index {j} out of range for {n} network(s)")
+            j %= n
+            k = slice(j, j + 1)
+        elif not isinstance(k, slice):
+            k = np.asarray(k)
+            if k.dtype == bool:
+                if k.shape != (n,):
+                    raise IndexError(f"boolean index must have shape ({n},), got {k.shape}")
+            elif k.dtype.kind in "iu":
+                if k.ndim != 1:
+                    raise IndexError("an integer index array must be 1-D")
+                if len(k) and (k.min() < -n or k.max() >= n):
+                    raise IndexError(f"network index out of range for {n} network(s)")
+            else:
+                raise TypeError(f"Networks indices must be integers, slices or arrays, not {k.dtype}")
         return Networks(
             self.problem,
             self.q1[k], self.q2[k], self.s1[k], self.s2[k],
@@ -156,7 +192,23 @@ class Networks:
 
     @classmethod
     def concatenate(cls, parts):
-        """Join several :class:`Networks` of the same problem and sampler."""
+        """Join several :class:`Networks` of the same problem and sampler.
+
+        Parameters
+        ----------
+        parts : iterable of Networks
+            At least one; all of the same problem and the same sampler.
+
+        Returns
+        -------
+        Networks
+            Their networks in order (seed and info of the first part).
+
+        Raises
+        ------
+        ValueError
+            If ``parts`` is empty, or its problems or samplers differ.
+        """
         parts = list(parts)
         if not parts:
             raise ValueError("nothing to concatenate")
@@ -164,6 +216,8 @@ class Networks:
         for p in parts[1:]:
             if p.problem is not first.problem and not _same_problem(p.problem, first.problem):
                 raise ValueError("cannot concatenate networks of different problems")
+            if p.sampler != first.sampler:
+                raise ValueError(f"cannot concatenate networks of different samplers ({first.sampler!r} and {p.sampler!r})")
         keys = set(first.effort)
         effort = {k: np.concatenate([p.effort[k] for p in parts]) for k in keys if all(k in p.effort for p in parts)}
         return cls(
@@ -294,27 +348,17 @@ class Networks:
         path = os.fspath(path)
         if not path.endswith(".npz"):
             path += ".npz"
+        if len(self) == 0:
+            raise InvalidParameterError("cannot save 0 networks (a network file holds at least one)")
         data = self.to_dict()
         with atomic_write(path) as fh:
             np.savez_compressed(fh, **data)
         return path
 
     @classmethod
-    def load(cls, path):
-        """Read a network file; raises :class:`NetworkFileError` if it is not valid."""
-        return load(path)
-
-
-def _read_seed(field):
-    """The ``seed`` field: a JSON string (granlp) or a plain number (other tools)."""
-    if field is None:
-        return None
-    if field.dtype.kind in "iu":
-        return field.tolist()
-    try:
-        return json.loads(str(field))
-    except json.JSONDecodeError:
-        return str(field)
+    def load(cls, path, max_bytes=None):
+        """Read a network file (:func:`load`); raises :class:`NetworkFileError` if it is not valid."""
+        return load(path, max_bytes=max_bytes)
 
 
 def _same_problem(a, b):
@@ -326,15 +370,313 @@ def _same_problem(a, b):
     )
 
 
+# -- reading network files: headers first, bounded, streamed ----------------------
+
+#: The reader's bounds (docs/file-format.md, "What a reader refuses").
+#: Largest total size, in bytes, of the decompressed arrays :func:`load` holds in
+#: memory at once (2 GiB; ``load(path, max_bytes=...)`` raises or lowers it).
+MAX_LOAD_BYTES = 2 * 1024 ** 3
+#: Largest number of members (fields) in a network file.
+MAX_MEMBERS = 4096
+#: Largest length, in characters, of a text field (``params``, ``info``, ``seed``, ...).
+MAX_TEXT_CHARS = 1 << 20
+#: Largest number of values per network in one ``effort_*`` record.
+MAX_EFFORT_COLUMNS = 1024
+#: Bytes of beads' forces the streaming reader (:func:`iter_load`) decompresses per batch.
+STREAM_BYTES = 1 << 20
+
 _REQUIRED = ("q1", "q2", "s1", "s2", "mask", "lid", "mu", "bias", "weight", "geometry", "sampler")
+_TEXT = ("geometry", "sampler", "version", "params", "info", "model")
+_KINDS = ("slab", "heap")
+_READ_ERRORS = (OSError, EOFError, ValueError, zipfile.BadZipFile, zlib.error, NotImplementedError,
+                RuntimeError, struct.error, KeyError, UnicodeDecodeError, OverflowError)
 
 
-def load(path):
-    """Read a ``.npz`` network file written by granlp or any tool following MODEL.md.
+class _Member:
+    """One ``.npy`` member of the zip: its zip entry and its array header."""
+
+    __slots__ = ("field", "info", "shape", "dtype", "fortran", "offset")
+
+    def __init__(self, field, info, shape, dtype, fortran, offset):
+        self.field, self.info, self.shape, self.dtype, self.fortran, self.offset = field, info, shape, dtype, fortran, offset
+
+    @property
+    def nbytes(self):
+        return math.prod(self.shape) * self.dtype.itemsize
+
+    def describe(self):
+        return f"{self.dtype} {self.shape}"
+
+
+def _read_header(fh):
+    """``(shape, fortran_order, dtype, header_length)`` of a ``.npy`` stream, reading
+    only its header (nothing of the data is decompressed)."""
+    major, minor = npformat.read_magic(fh)
+    if (major, minor) == (1, 0):
+        shape, fortran, dtype = npformat.read_array_header_1_0(fh)
+    elif (major, minor) == (2, 0):
+        shape, fortran, dtype = npformat.read_array_header_2_0(fh)
+    elif (major, minor) == (3, 0) and hasattr(_npformat_impl, "_read_array_header"):
+        shape, fortran, dtype = _npformat_impl._read_array_header(fh, (3, 0))
+    else:
+        raise ValueError(f".npy format version {major}.{minor} is not supported")
+    return tuple(int(x) for x in shape), bool(fortran), dtype, fh.tell()
+
+
+class _NpzReader:
+    """A ``.npz`` file read header first: every member's shape and dtype is known (and
+    checked against its zip entry's size) before any data is decompressed."""
+
+    def __init__(self, path):
+        self.path = path
+        try:
+            self.zip = zipfile.ZipFile(path)
+        except FileNotFoundError:
+            raise NetworkFileError(f"{path}: no such file") from None
+        except IsADirectoryError:
+            raise NetworkFileError(f"{path}: is a directory, not a network file") from None
+        except PermissionError:
+            raise NetworkFileError(f"{path}: permission denied") from None
+        except _READ_ERRORS as e:
+            raise NetworkFileError(f"{path}: not a .npz network file (not a readable zip archive: {e})") from None
+        try:
+            self.members = self._headers()
+        except BaseException:
+            self.zip.close()
+            raise
+
+    def _headers(self):
+        infos = self.zip.infolist()
+        if len(infos) > MAX_MEMBERS:
+            raise self.error(f"holds {len(infos)} members, more than the reader's bound of {MAX_MEMBERS}")
+        members = {}
+        for info in infos:
+            if not info.filename.endswith(".npy"):
+                continue  # not an array: ignored, like np.load
+            field = info.filename[:-4]
+            if field in members:
+                raise self.error(f"field {field} appears twice")
+            try:
+                with self.zip.open(info) as fh:
+                    shape, fortran, dtype, offset = _read_header(fh)
+            except _READ_ERRORS as e:
+                raise self.error(f"field {field}: unreadable array header ({type(e).__name__}: {e})") from None
+            if dtype.hasobject:
+                raise self.error(f"field {field} holds Python objects (a pickle), which granlp never reads")
+            m = _Member(field, info, shape, dtype, fortran, offset)
+            if m.offset + m.nbytes != info.file_size:
+                raise self.error(f"field {field} declares {dtype} {shape} ({m.nbytes} bytes) but its zip entry "
+                                 f"holds {info.file_size - m.offset} bytes of data")
+            members[field] = m
+        return members
+
+    def error(self, message):
+        return NetworkFileError(f"{self.path}: {message}")
+
+    def close(self):
+        self.zip.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __contains__(self, field):
+        return field in self.members
+
+    def _decode(self, m, buf, shape):
+        a = np.frombuffer(buf, dtype=m.dtype)
+        if m.fortran:
+            return a.reshape(shape[::-1]).transpose()
+        return a.reshape(shape)
+
+    def read(self, field):
+        """The whole array of ``field`` (its declared size was bounded by the caller)."""
+        m = self.members[field]
+        try:
+            with self.zip.open(m.info) as fh:
+                fh.read(m.offset)
+                buf = _read_exact(fh, m.nbytes)
+        except _READ_ERRORS as e:
+            raise self.error(f"field {field}: corrupt data ({type(e).__name__}: {e})") from None
+        if len(buf) != m.nbytes:
+            raise self.error(f"field {field}: truncated data ({len(buf)} of {m.nbytes} bytes)")
+        return self._decode(m, buf, m.shape).copy()
+
+    def stream_rows(self, field, n, rows):
+        """Yield consecutive blocks of at most ``rows`` entries along the first axis
+        of ``field`` (shape ``(n, ...)``), decompressing one block at a time."""
+        m = self.members[field]
+        if m.fortran and len(m.shape) > 1:
+            yield self.read(field).reshape((n,) + m.shape[-2:])
+            return
+        row_shape = m.shape[-2:] if len(m.shape) >= 2 else m.shape[1:]
+        row_bytes = math.prod(row_shape) * m.dtype.itemsize
+        try:
+            with self.zip.open(m.info) as fh:
+                fh.read(m.offset)
+                for start in range(0, n, rows):
+                    k = min(rows, n - start)
+                    buf = _read_exact(fh, k * row_bytes)
+                    if len(buf) != k * row_bytes:
+                        raise self.error(f"field {field}: truncated data")
+                    yield np.frombuffer(buf, dtype=m.dtype).reshape((k,) + tuple(row_shape))
+        except _READ_ERRORS as e:
+            raise self.error(f"field {field}: corrupt data ({type(e).__name__}: {e})") from None
+
+
+def _read_exact(fh, nbytes):
+    """Read ``nbytes`` (or fewer at the end) in pieces, so that no single call asks
+    the decompressor for more than a bounded amount at once."""
+    parts = []
+    left = nbytes
+    while left > 0:
+        b = fh.read(min(left, 1 << 24))
+        if not b:
+            break
+        parts.append(b)
+        left -= len(b)
+    return b"".join(parts)
+
+
+class _Layout:
+    """What the headers of a network file declare, validated before any data is read."""
+
+    def __init__(self, reader):
+        self.reader = r = reader
+        missing = [k for k in _REQUIRED if k not in r]
+        if missing:
+            raise r.error(f"missing field(s) {', '.join(missing)} (a network file needs "
+                          f"{', '.join(_REQUIRED)}; see docs/file-format.md)")
+        mm = r.members
+        mask = mm["mask"]
+        if len(mask.shape) != 2 or mask.dtype != np.bool_ or min(mask.shape) < 1:
+            raise r.error(f"mask must be a non-empty 2-D bool array, got {mask.describe()}")
+        self.shape = D, W = mask.shape
+        fs = [mm[k] for k in FORCE_KEYS]
+        for k, m in zip(FORCE_KEYS, fs):
+            if m.dtype.kind == "c":
+                raise r.error(f"{k} holds complex numbers ({m.dtype}); forces are real (float)")
+            if m.dtype.kind != "f" or m.shape[-2:] != (D, W) or len(m.shape) not in (2, 3):
+                raise r.error(f"{k} must be a float array of shape (n, {D}, {W}), got {m.describe()}")
+        if len({m.shape for m in fs}) != 1:
+            raise r.error("q1, q2, s1, s2 differ in shape (" + ", ".join(m.describe() for m in fs) + ")")
+        self.n = n = fs[0].shape[0] if len(fs[0].shape) == 3 else 1
+        if n == 0:
+            raise r.error(f"holds 0 networks (forces of shape (0, {D}, {W})): nothing to read or check")
+        lid = mm["lid"]
+        if lid.shape != (W,) or lid.dtype.kind not in "fiu":
+            raise r.error(f"lid must be a float array of shape ({W},), got {lid.describe()}")
+        for k in ("theta1", "theta2"):
+            if k in r and (mm[k].shape != (D, W) or mm[k].dtype.kind != "f"):
+                raise r.error(f"{k} must be a float array of shape ({D}, {W}) (radians), got {mm[k].describe()}")
+        for k in ("mu", "bias", "weight"):
+            if mm[k].shape != () or mm[k].dtype.kind not in "fiu":
+                raise r.error(f"{k} must be a real number (a 0-d float array), got {mm[k].describe()}")
+        if "cyclic" in r and (mm["cyclic"].shape != () or mm["cyclic"].dtype.kind != "b"):
+            raise r.error(f"cyclic must be a single bool (a 0-d bool array), got {mm['cyclic'].describe()}")
+        for k in _TEXT + ("seed",):
+            if k not in r:
+                continue
+            m = mm[k]
+            if k == "seed" and m.dtype.kind in "iu" and len(m.shape) <= 1 and m.nbytes <= 8 * 64:
+                continue  # a plain integer seed (or entropy words) written by another tool
+            if m.shape != () or m.dtype.kind not in "US":
+                raise r.error(f"{k} must be a string (a 0-d str array), got {m.describe()}")
+            chars = m.dtype.itemsize // (4 if m.dtype.kind == "U" else 1)
+            if chars > MAX_TEXT_CHARS:
+                raise r.error(f"{k} is a string of {chars} characters, more than the reader's bound of {MAX_TEXT_CHARS}")
+        self.effort = []
+        for k, m in mm.items():
+            if not k.startswith("effort_"):
+                continue
+            cols = math.prod(m.shape[1:])
+            if not m.shape or m.shape[0] != n or len(m.shape) > 2 or cols > MAX_EFFORT_COLUMNS or m.dtype.kind not in "biufUS":
+                raise r.error(f"{k} must hold one record per network, shape ({n},) or ({n}, k <= {MAX_EFFORT_COLUMNS}) "
+                              f"of numbers or strings, got {m.describe()}")
+            self.effort.append(k)
+        #: bytes of every field but the forces
+        self.small_bytes = sum(m.nbytes for k, m in mm.items() if k not in FORCE_KEYS)
+        self.force_bytes = sum(m.nbytes for m in fs)
+
+    def text(self, field):
+        a = self.reader.read(field)
+        if a.dtype.kind == "S":
+            return a.item().decode("utf-8")
+        return str(a.item()) if a.dtype.kind == "U" else a
+
+    def json_object(self, field):
+        if field not in self.reader:
+            return {}
+        try:
+            v = json.loads(self.text(field))
+        except json.JSONDecodeError as e:
+            raise self.reader.error(f"{field} is not valid JSON ({e})") from None
+        if not isinstance(v, dict):
+            raise self.reader.error(f"{field} must be a JSON object, got {type(v).__name__} {_short(v)}")
+        return v
+
+    def problem(self):
+        r = self.reader
+        kind = self.text("geometry")
+        if kind not in _KINDS:
+            raise r.error(f"geometry {_short(kind)} is not a known geometry ({', '.join(_KINDS)})")
+        cyclic = bool(r.read("cyclic")) if "cyclic" in r else kind == "slab"
+        params = self.json_object("params")
+        angles = [r.read(k).astype(float) if k in r else None for k in ("theta1", "theta2")]
+        try:
+            geometry = Geometry(kind, r.read("mask"), r.read("lid").astype(float), float(r.read("weight")), cyclic,
+                                params, *angles)
+            law = ContactLaw(float(r.read("mu")), float(r.read("bias")))
+        except (ValueError, TypeError) as e:
+            raise r.error(f"invalid model parameters: {e}") from None
+        return Problem(geometry, law)
+
+    def metadata(self):
+        """``sampler``, ``seed``, ``info`` and the effort records."""
+        r = self.reader
+        sampler = self.text("sampler")
+        if not sampler or not sampler.isprintable():
+            raise r.error(f"sampler must be a non-empty printable name, got {_short(sampler)}")
+        seed = _read_seed(r.read("seed")) if "seed" in r else None
+        info = self.json_object("info")
+        effort = {k[len("effort_"):]: r.read(k) for k in self.effort}
+        return sampler, seed, info, effort
+
+
+def _short(v, n=60):
+    s = repr(v)
+    return s if len(s) <= n else s[: n - 3] + "..."
+
+
+def _read_seed(field):
+    """The ``seed`` field: a JSON string (granlp) or a plain number (other tools)."""
+    if field is None:
+        return None
+    if field.dtype.kind in "iu":
+        return field.tolist()
+    s = field.item().decode("utf-8") if field.dtype.kind == "S" else str(field.item())
+    try:
+        return json.loads(s)
+    except json.JSONDecodeError:
+        return s
+
+
+def load(path, max_bytes=None):
+    """Read a ``.npz`` network file (docs/file-format.md), written by granlp or any tool.
+
+    Every array's header (shape, dtype) is read and checked against the file's
+    layout and the reader's bounds before any data is decompressed; a file that
+    declares more than ``max_bytes`` of arrays is refused without reading them.
 
     Parameters
     ----------
     path : str or os.PathLike
+    max_bytes : int, optional
+        Largest total size of the decompressed arrays (default
+        :data:`MAX_LOAD_BYTES`, 2 GiB).  To check a larger file, use ``granlp check``
+        (it streams the networks, :func:`iter_load`).
 
     Returns
     -------
@@ -343,54 +685,71 @@ def load(path):
     Raises
     ------
     NetworkFileError
-        If the file is missing, unreadable, truncated, lacks a required field, or its
-        fields have the wrong shapes or values.
+        If the file is missing, unreadable, corrupt, truncated, lacks a required
+        field, has fields of the wrong type, shape or value, holds 0 networks or
+        Python objects (pickles), or exceeds the bounds (one line saying which).
     """
     path = os.fspath(path)
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-    except FileNotFoundError:
-        raise NetworkFileError(f"{path}: no such file") from None
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as e:
-        raise NetworkFileError(f"{path}: not a readable .npz network file ({type(e).__name__}: {e})") from None
-    missing = [k for k in _REQUIRED if k not in data]
-    if missing:
-        raise NetworkFileError(f"{path}: missing field(s) {', '.join(missing)} (MODEL.md network file)")
-    mask = data["mask"]
-    if mask.ndim != 2 or mask.dtype != bool:
-        raise NetworkFileError(f"{path}: mask must be a 2-D bool array, got {mask.dtype} {mask.shape}")
-    kind = str(data["geometry"])
-    cyclic = bool(data["cyclic"]) if "cyclic" in data else kind == "slab"
-    try:
-        params = json.loads(str(data["params"])) if "params" in data else {}
-        info = json.loads(str(data["info"])) if "info" in data else {}
-    except json.JSONDecodeError as e:
-        raise NetworkFileError(f"{path}: params/info are not valid JSON ({e})") from None
-    angles = []
-    for k in ("theta1", "theta2"):
-        # optional (docs/disorder.md): a file without the contact angles means 60 degrees
-        a = data.get(k)
-        if a is not None and (a.shape != mask.shape or not np.issubdtype(a.dtype, np.floating)):
-            raise NetworkFileError(f"{path}: {k} must be a float array of shape {mask.shape}, got {a.dtype} {a.shape}")
-        angles.append(a)
-    try:
-        geometry = Geometry(kind, mask, data["lid"], float(data["weight"]), cyclic, params, *angles)
-        law = ContactLaw(float(data["mu"]), float(data["bias"]))
-    except (ValueError, TypeError) as e:
-        raise NetworkFileError(f"{path}: invalid model parameters: {e}") from None
-    forces = []
-    for k in FORCE_KEYS:
-        a = data[k]
-        if a.ndim == 2:
-            a = a[None]
-        if a.ndim != 3 or a.shape[1:] != mask.shape or not np.issubdtype(a.dtype, np.floating):
-            raise NetworkFileError(f"{path}: {k} must be a float array of shape (n, {mask.shape[0]}, {mask.shape[1]}), got {a.dtype} {data[k].shape}")
-        forces.append(a)
-    if len({a.shape for a in forces}) != 1:
-        raise NetworkFileError(f"{path}: q1, q2, s1, s2 differ in shape")
-    seed = _read_seed(data.get("seed"))
-    effort = {k[len("effort_"):]: v for k, v in data.items() if k.startswith("effort_")}
-    n = forces[0].shape[0]
-    effort = {k: v for k, v in effort.items() if v.shape[:1] == (n,)}
-    return Networks(Problem(geometry, law), *forces, sampler=str(data["sampler"]), seed=seed, effort=effort, info=info)
+    max_bytes = MAX_LOAD_BYTES if max_bytes is None else int(max_bytes)
+    with _NpzReader(path) as r:
+        lay = _Layout(r)
+        total = lay.small_bytes + lay.force_bytes
+        if total > max_bytes:
+            raise r.error(f"its arrays take {total} bytes decompressed, more than the reader's bound of "
+                          f"{max_bytes} bytes (load(path, max_bytes=...) raises it; granlp check streams)")
+        problem = lay.problem()
+        sampler, seed, info, effort = lay.metadata()
+        forces = [r.read(k).astype(float, copy=False) for k in FORCE_KEYS]
+    return Networks(problem, *forces, sampler=sampler, seed=seed, effort=effort, info=info)
+
+
+def iter_load(path, batch=None):
+    """Read a network file a few networks at a time (bounded memory).
+
+    The headers and the small fields are validated first, as by :func:`load`; then
+    the forces are decompressed batch by batch, so memory stays bounded whatever
+    the number of networks the file holds.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    batch : int, optional
+        Networks per batch (default: as many as fit in :data:`STREAM_BYTES` of
+        forces, at least 1).
+
+    Yields
+    ------
+    start : int
+        Index in the file of the batch's first network.
+    networks : Networks
+        The batch (at most ``batch`` networks).
+
+    Raises
+    ------
+    NetworkFileError
+        As :func:`load`, possibly after some batches were yielded (corrupt data is
+        found only when it is decompressed).
+    """
+    path = os.fspath(path)
+    with _NpzReader(path) as r:
+        lay = _Layout(r)
+        D, W = lay.shape
+        one = 4 * D * W * 8
+        if lay.small_bytes + one > MAX_LOAD_BYTES:
+            raise r.error(f"one network and its records take {lay.small_bytes + one} bytes, more than the reader's "
+                          f"bound of {MAX_LOAD_BYTES} bytes")
+        if batch is None:
+            batch = max(1, STREAM_BYTES // one)
+        batch = max(1, int(batch))
+        problem = lay.problem()
+        sampler, seed, info, effort = lay.metadata()
+        streams = [r.stream_rows(k, lay.n, batch) for k in FORCE_KEYS]
+        start = 0
+        for blocks in zip(*streams):
+            k = len(blocks[0])
+            part = {e: v[start:start + k] for e, v in effort.items()}
+            yield start, Networks(problem, *(b.astype(float) for b in blocks), sampler=sampler, seed=seed,
+                                  effort=part, info=info)
+            start += k
+        if start != lay.n:
+            raise r.error(f"truncated forces: read {start} of {lay.n} networks")

@@ -80,3 +80,250 @@ def test_signal_during_write_leaves_no_temporary(tmp_path, sig):
     assert proc.returncode != 0
     assert leftover_temporaries(tmp_path) == []
     assert target.read_bytes() == b"previous"
+
+
+# -- running the real command line ---------------------------------------------------
+
+def _cli(*argv, cwd=None):
+    """``python -m granlp.cli ARGV`` in a child process: (exit code, stdout, stderr)."""
+    p = subprocess.run([sys.executable, "-m", "granlp.cli", *map(str, argv)], env=ENV, cwd=cwd,
+                       capture_output=True, text=True, timeout=600)
+    return p.returncode, p.stdout, p.stderr
+
+
+def _cli_many(argvs, cwd=None):
+    """Several command lines at once (each in its own process); results in order."""
+    procs = [subprocess.Popen([sys.executable, "-m", "granlp.cli", *map(str, a)], env=ENV, cwd=cwd,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for a in argvs]
+    out = []
+    for p in procs:
+        o, e = p.communicate(timeout=600)
+        out.append((p.returncode, o, e))
+    return out
+
+
+def _one_line(out, err):
+    """The whole output of a refusal: one line, no Traceback."""
+    text = (out + err).strip()
+    assert "Traceback" not in text, text
+    assert len(text.splitlines()) == 1, text
+    return text
+
+
+# -- hostile network files -------------------------------------------------------------
+
+def _npz(path, fields, compress=True):
+    with open(path, "wb") as fh:
+        (np.savez_compressed if compress else np.savez)(fh, **fields)
+    return path
+
+
+def _zip_members(path, members):
+    """A zip of raw ``.npy`` members (bytes), for headers np.savez would not write."""
+    import zipfile
+
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+        for k, b in members.items():
+            zf.writestr(k + ".npy", b)
+    return path
+
+
+def _npy_bytes(a, allow_pickle=False):
+    import io
+
+    b = io.BytesIO()
+    np.save(b, a, allow_pickle=allow_pickle)
+    return b.getvalue()
+
+
+@pytest.fixture(scope="module")
+def good(tmp_path_factory):
+    d = tmp_path_factory.mktemp("files")
+    nets = gl.SequentialBuilder(gl.Problem.create(gl.slab(5, 8), 0.3)).run(2, seed=1)
+    path = nets.save(d / "ok.npz")
+    return d, nets, path
+
+
+def _hostile_files(d, nets, ok):
+    """name -> (path, what the one-line refusal must mention)."""
+    import zipfile
+
+    base = nets.to_dict()
+    files = {}
+
+    def variant(name, expect, **change):
+        f = dict(base)
+        f.update(change)
+        files[name] = (_npz(d / f"{name}.npz", f), expect)
+
+    variant("info-list", "info must be a JSON object", info=np.str_("[1, 2]"))
+    variant("params-json", "params is not valid JSON", params=np.str_("{nope"))
+    variant("cyclic-array", "cyclic must be a single bool", cyclic=np.array([True, False]))
+    variant("geometry-unknown", "geometry 'blob' is not a known geometry", geometry=np.str_("blob"))
+    variant("complex", "complex", q1=base["q1"] + 1j)
+    variant("effort-wide", "effort_x must hold one record per network", effort_x=np.zeros((2, 5000)))
+    variant("mu-array", "mu must be a real number", mu=np.array([0.3, 0.4]))
+    empty = {k: (v[:0] if k in gl.network.FORCE_KEYS or k.startswith("effort_") else v) for k, v in base.items()}
+    files["zero-networks"] = (_npz(d / "zero-networks.npz", empty), "holds 0 networks")
+    m = {k: _npy_bytes(v) for k, v in base.items()}
+    # a header declaring 559 GiB in a 2 KB file
+    m_fake = dict(m, q1=m["q1"].replace(b"(2, 8, 5), }", b"(1874000000, 8, 5), }"))
+    files["fake-header"] = (_zip_members(d / "fake-header.npz", m_fake), "declares float64 (1874000000, 8, 5)")
+    m_obj = dict(m, info=_npy_bytes(np.array([{"a": 1}], dtype=object), allow_pickle=True))
+    files["pickled-member"] = (_zip_members(d / "pickled-member.npz", m_obj), "Python objects")
+    raw = open(ok, "rb").read()
+    files["truncated"] = (d / "truncated.npz", "not a .npz network file")
+    files["truncated"][0].write_bytes(raw[: len(raw) // 2])
+    # a corrupt deflate stream in the middle of q1's data
+    with zipfile.ZipFile(ok) as zf:
+        inf = zf.getinfo("q1.npy")
+    start = inf.header_offset + 30 + len(inf.filename) + len(inf.extra)
+    b = bytearray(raw)
+    for j in range(start + inf.compress_size // 2, start + inf.compress_size // 2 + 16):
+        b[j] ^= 0xFF
+    files["corrupt-deflate"] = (d / "corrupt-deflate.npz", "q1")
+    files["corrupt-deflate"][0].write_bytes(bytes(b))
+    files["not-a-file"] = (d / "adir.npz", "is a directory")
+    files["not-a-file"][0].mkdir()
+    files["missing"] = (d / "missing.npz", "no such file")
+    return files
+
+
+def _extra_readers(files, d):
+    """``show`` and ``feasible --fix-from`` read files with the same reader: exit 2."""
+    return [("show", files["corrupt-deflate"][0], "--out", d / "x.png"),
+            ("feasible", "--width", 5, "--depth", 8, "--mu", 0.3, "--fix-from", files["corrupt-deflate"][0],
+             "--fix-layers", 2),
+            ("show", files["info-list"][0], "--out", d / "y.png"),
+            ("show", files["fake-header"][0], "--out", d / "z.png")]
+
+
+def _assert_refusals(files, d, names, results):
+    for name, (rc, out, err) in zip(names, results):
+        line = _one_line(out, err)
+        assert rc == 1, (name, line)
+        assert files[name][1] in line, (name, line)
+    for rc, out, err in results[len(names):]:
+        line = _one_line(out, err)
+        assert rc == 2 and "granlp: error:" in line, line
+    assert not any((d / f).exists() for f in ("x.png", "y.png", "z.png"))
+
+
+def test_hostile_files_one_line_in_process(good, capsys):
+    """Every hostile file through the command line's code (in this process: fast)."""
+    from granlp.cli import main
+
+    d, nets, ok = good
+    (d / "inproc").mkdir()
+    files = _hostile_files(d / "inproc", nets, ok)
+    names = list(files)
+    results = []
+    for argv in [("check", files[n][0]) for n in names] + _extra_readers(files, d / "inproc"):
+        rc = main([str(a) for a in argv])
+        o, e = capsys.readouterr()
+        results.append((rc, o, e))
+    _assert_refusals(files, d / "inproc", names, results)
+
+
+@pytest.mark.parametrize("subset", [pytest.param(("fake-header", "corrupt-deflate", "info-list", "cyclic-array"), id="some"),
+                                    pytest.param(None, id="all", marks=pytest.mark.slow)])
+def test_hostile_files_one_line_subprocess(good, subset):
+    """The same through the real ``granlp`` process (all cases: slow)."""
+    d, nets, ok = good
+    sub = d / ("sub-" + ("some" if subset else "all"))
+    sub.mkdir()
+    files = _hostile_files(sub, nets, ok)
+    names = list(subset or files)
+    extra = _extra_readers(files, sub)
+    res = _cli_many([("check", files[n][0]) for n in names] + (extra if subset is None else extra[:2]))
+    _assert_refusals(files, sub, names, res)
+
+
+def test_corrupt_data_refused_in_api(good):
+    d, nets, ok = good
+    (d / "api").mkdir()
+    files = _hostile_files(d / "api", nets, ok)
+    for name, (path, expect) in files.items():
+        with pytest.raises(gl.NetworkFileError) as e:
+            gl.load(path)
+        assert expect in str(e.value), (name, str(e.value))
+        with pytest.raises(gl.NetworkFileError):
+            gl.check(path)
+
+
+def test_load_bound_refuses_before_decompressing(good):
+    d, nets, ok = good
+    with pytest.raises(gl.NetworkFileError, match="more than the reader's bound of 100 bytes"):
+        gl.load(ok, max_bytes=100)
+    assert len(gl.load(ok)) == 2
+
+
+def test_decompression_bomb_checked_in_bounded_memory(tmp_path, monkeypatch):
+    """Many all-zero networks (weightless beads, no lid: valid) compress about 1000:1;
+    check streams them, so memory stays far below the decompressed size."""
+    import tracemalloc
+
+    p = gl.Problem.create(gl.slab(5, 8, weight=0.0), 0.3)
+    n = 10000
+    monkeypatch.setattr(gl.network, "STREAM_BYTES", 1 << 16)
+    z = np.zeros((n, 8, 5))
+    path = gl.Networks(p, z, z, z, z, sampler="sequential").save(tmp_path / "bomb.npz")
+    del z
+    decompressed = 4 * n * 8 * 5 * 8
+    assert os.path.getsize(path) < decompressed / 100
+    tracemalloc.start()
+    try:
+        rep = gl.check(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert rep.ok and rep.n_networks == n
+    assert peak < decompressed / 4, peak
+
+
+def test_streamed_check_matches_in_memory_check(good, monkeypatch):
+    d, nets, ok = good
+    bad = gl.Networks(nets.problem, nets.q1.copy(), nets.q2, nets.s1, nets.s2, sampler=nets.sampler)
+    bad.q1[1, 3, 2] += 1e-3
+    path = bad.save(d / "bad.npz")
+    monkeypatch.setattr(gl.network, "STREAM_BYTES", 1)  # one network per batch
+    streamed = gl.check(path)
+    whole = gl.check(bad)
+    assert not streamed.ok and streamed.worst == whole.worst
+    assert list(streamed.bad_networks) == list(whole.bad_networks) == [1]
+    assert streamed.n_violations == whole.n_violations
+
+
+# -- Networks API ---------------------------------------------------------------------
+
+def test_networks_indexing(good):
+    _, nets, _ = good
+    three = gl.Networks.concatenate([nets, nets[0]])
+    assert len(three) == 3
+    np.testing.assert_array_equal(three[-1].q1, three[2].q1)
+    np.testing.assert_array_equal(three[-3].q1, three[0].q1)
+    for k in (3, 5, -4):
+        with pytest.raises(IndexError, match="out of range"):
+            three[k]
+    assert len(three[[0, 2]]) == 2 and len(three[np.array([True, False, True])]) == 2
+    assert len(three[1:]) == 2
+
+
+def test_networks_refuse_complex_forces(good):
+    _, nets, _ = good
+    with pytest.raises(gl.InvalidParameterError, match="complex"):
+        gl.Networks(nets.problem, nets.q1 + 1j, nets.q2, nets.s1, nets.s2)
+
+
+def test_concatenate_refuses_different_samplers(good):
+    _, nets, _ = good
+    other = gl.Networks(nets.problem, nets.q1, nets.q2, nets.s1, nets.s2, sampler="exact")
+    with pytest.raises(ValueError, match="different samplers"):
+        gl.Networks.concatenate([nets, other])
+
+
+def test_save_refuses_zero_networks(good, tmp_path):
+    _, nets, _ = good
+    with pytest.raises(gl.InvalidParameterError, match="0 networks"):
+        nets[2:].save(tmp_path / "empty.npz")
+    assert not os.listdir(tmp_path)
