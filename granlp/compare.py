@@ -109,31 +109,7 @@ def describe_problem(problem):
     str
         For example ``"15 x 100 slab, free surface, mu = 0.4, b = 0"``.
     """
-    g, law = problem.geometry, problem.law
-    p = dict(g.params)
-    if g.kind == "slab":
-        parts = [f"{g.width} x {g.depth} slab"]
-    elif g.kind == "heap":
-        parts = [f"heap of base {p.get('base', g.width)} ({g.depth} rows)"]
-    else:
-        parts = [f"{g.kind} of {g.n_beads} beads"]
-    lid = p.get("lid", 0.0)
-    if isinstance(lid, str):
-        parts.append("lid charges per bead")
-    elif float(lid) == 0.0:
-        parts.append("free surface")
-    else:
-        parts.append(f"lid C0 = {float(lid):g}")
-    if p.get("overload") is not None:
-        i0, dc = p["overload"]
-        parts.append(f"overload dC0 = {float(dc):g} on top bead {int(i0)}")
-    if g.weight != 1.0:
-        parts.append(f"bead weight {g.weight:g}")
-    if p.get("disorder"):
-        parts.append(f"contact angles 60 ± {float(p['disorder']):g} deg (seed {p.get('disorder_seed')})")
-    parts.append(f"mu = {law.mu:g}")
-    parts.append(f"b = {law.bias:g}")
-    return ", ".join(parts)
+    return problem.describe()
 
 
 def chain_verdict(diagnostics, rhat_max=RHAT_CONVERGED, networks=None):

@@ -254,8 +254,46 @@ class Geometry:
         return self.lid.sum() + self.weight * np.cumsum(self.mask.sum(axis=1))
 
     def __repr__(self):
-        p = ", ".join(f"{k}={v!r}" for k, v in self.params.items())
-        return f"Geometry({self.kind}: {p}, depth={self.depth}, width={self.width}, beads={self.n_beads})"
+        p = dict(self.params)
+        for k in ("depth", "width"):
+            p.setdefault(k, getattr(self, k))
+        text = ", ".join(f"{k}={v!r}" for k, v in p.items())
+        return f"Geometry({self.kind}: {text}, beads={self.n_beads})"
+
+    def __str__(self):
+        return self.describe()
+
+    def describe(self):
+        """A readable one-line description.
+
+        Returns
+        -------
+        str
+            For example ``"15 x 1000 slab, free surface"`` or ``"heap of base 101
+            (34 rows), free surface"``.
+        """
+        p = self.params
+        if self.kind == "slab":
+            parts = [f"{self.width} x {self.depth} slab"]
+        elif self.kind == "heap":
+            parts = [f"heap of base {p.get('base', self.width)} ({self.depth} rows)"]
+        else:
+            parts = [f"{self.kind} of {self.n_beads} beads"]
+        lid = p.get("lid", float(self.lid.max()) if self.lid.size else 0.0)
+        if isinstance(lid, str) or np.ndim(lid):
+            parts.append("lid charges per bead")
+        elif float(lid) == 0.0:
+            parts.append("free surface")
+        else:
+            parts.append(f"lid C0 = {float(lid):g}")
+        if p.get("overload") is not None:
+            i0, dc = p["overload"]
+            parts.append(f"overload dC0 = {float(dc):g} on top bead {int(i0)}")
+        if self.weight != 1.0:
+            parts.append(f"bead weight {self.weight:g}")
+        if p.get("disorder"):
+            parts.append(f"contact angles 60 ± {float(p['disorder']):g} deg (seed {p.get('disorder_seed')})")
+        return ", ".join(parts)
 
 
 def disorder_angles(shape, disorder, seed=None):

@@ -101,16 +101,31 @@ def _cmd_check(args):
 
 def _cmd_show(args):
     from ..network import load
-    from ..plotting import plot_f_map
+    from ..plotting import f_map_figure
 
     nets = load(args.file)
     if not 0 <= args.index < len(nets):
         raise GranlpError(f"--index must be in 0..{len(nets) - 1}, got {args.index}")
+    rows = None
+    if args.rows is not None:
+        try:
+            a, b = (t.strip() for t in args.rows.split(":"))
+            rows = (int(a) if a else None, int(b) if b else None)
+        except ValueError:
+            raise GranlpError(f"--rows takes Z0:Z1 (layers Z0 <= z < Z1, either may be empty), got {args.rows!r}") from None
+    if args.vmax is not None and not args.vmax > 0:
+        raise GranlpError(f"--vmax must be > 0, got {args.vmax}")
+    if args.panels is not None and args.panels < 1:
+        raise GranlpError(f"--panels must be >= 1, got {args.panels}")
     import matplotlib
 
     matplotlib.use("Agg")
-    ax = plot_f_map(nets[args.index])
-    ax.figure.savefig(args.out, dpi=args.dpi, bbox_inches="tight")
+    if args.cmap not in matplotlib.colormaps:
+        raise GranlpError(f"unknown colour map {args.cmap!r}; for example Greys, viridis, magma, cividis")
+    from .._atomic import atomic_savefig
+
+    fig = f_map_figure(nets, index=args.index, rows=rows, panels=args.panels, vmax=args.vmax, cmap=args.cmap)
+    atomic_savefig(fig, args.out, dpi=args.dpi, bbox_inches="tight")
     print(f"wrote {args.out}")
     return 0
 
@@ -173,6 +188,13 @@ def build_parser(sampler=None):
     v.add_argument("--out", required=True, help="image file (.png, .pdf)")
     v.add_argument("--index", type=int, default=0, help="which network of the file (default 0)")
     v.add_argument("--dpi", type=int, default=150)
+    v.add_argument("--rows", metavar="Z0:Z1", default=None,
+                   help="draw layers Z0 <= z < Z1 only (default all; '900:' = from layer 900 down)")
+    v.add_argument("--panels", type=int, default=None,
+                   help="cut the layers into this many side-by-side panels (default: from the aspect ratio)")
+    v.add_argument("--vmax", type=float, default=None,
+                   help="f at the dark end of the colour scale (default: 99.5th percentile)")
+    v.add_argument("--cmap", default="Greys", help="matplotlib colour map (default Greys: white f = 0, black vmax)")
     v.set_defaults(func=_cmd_show)
 
     m = sub.add_parser("compare", help="contrast the samplers on one piling: table, figures, Markdown/HTML report")

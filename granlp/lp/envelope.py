@@ -139,11 +139,15 @@ def plot_envelope(env, ensemble=None, ax=None, label=None):
     ensemble : Networks, optional
         Networks of the same problem: their row charges are drawn as the 5-95 %
         band, the median and three individual networks.
-    ax : matplotlib Axes, optional
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw on (default: a new 8 x 4 inch figure).
+    label : str, optional
+        Title of the Axes.
 
     Returns
     -------
-    matplotlib Axes
+    matplotlib.axes.Axes
+        Every line drawn has a legend entry (the envelope's two edges share one).
     """
     import matplotlib.pyplot as plt
 
@@ -151,7 +155,8 @@ def plot_envelope(env, ensemble=None, ax=None, label=None):
         _, ax = plt.subplots(figsize=(8, 4))
     ax.fill_between(env.x, env.cmin / env.mean_charge, env.cmax / env.mean_charge, color="0.85",
                     label="exact envelope (LP)", step="mid")
-    ax.plot(env.x, env.cmax / env.mean_charge, color="0.4", lw=0.8, drawstyle="steps-mid")
+    ax.plot(env.x, env.cmax / env.mean_charge, color="0.4", lw=0.8, drawstyle="steps-mid",
+            label="exact min and max of C (LP)")
     ax.plot(env.x, env.cmin / env.mean_charge, color="0.4", lw=0.8, drawstyle="steps-mid")
     if ensemble is not None:
         C = ensemble.charge[:, env.z, env.columns] / env.mean_charge
@@ -159,8 +164,10 @@ def plot_envelope(env, ensemble=None, ax=None, label=None):
         ax.fill_between(env.x, lo, hi, color="C0", alpha=0.4, step="mid",
                         label=f"{ensemble.sampler} ensemble 5-95 % (n={len(ensemble)})")
         ax.plot(env.x, med, color="C0", lw=1, drawstyle="steps-mid", label="ensemble median")
-        for k in range(min(3, len(ensemble))):
-            ax.plot(env.x, C[k], color="C1", lw=0.5, alpha=0.7, drawstyle="steps-mid")
+        shown = min(3, len(ensemble))
+        for k in range(shown):
+            ax.plot(env.x, C[k], color="C1", lw=0.5, alpha=0.7, drawstyle="steps-mid",
+                    label=f"{shown} single network{'s' if shown > 1 else ''}" if k == 0 else None)
     ax.set_xlabel("x (bead diameters)")
     ax.set_ylabel(f"C / <C>  (row z = {env.z})")
     ax.legend(loc="upper right", fontsize=8)

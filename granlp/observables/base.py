@@ -320,7 +320,17 @@ class Observable:
         return jackknife(func, st, self.state["_n"])
 
     def __repr__(self):
-        return f"<{type(self).__name__} {self.config()} networks={self.n_networks}>"
+        def short(v):
+            if isinstance(v, (list, tuple, np.ndarray)) and len(v) > 6:
+                a = np.asarray(v, dtype=float)
+                step = np.diff(a)
+                if np.allclose(step, step[0]):
+                    return f"{len(a) - 1} bins of {step[0]:g} on [{a[0]:g}, {a[-1]:g}]"
+                return f"{len(a) - 1} bins on [{a[0]:g}, {a[-1]:g}]"
+            return repr(v)
+
+        cfg = ", ".join(f"{k}={short(v)}" for k, v in self.config().items())
+        return f"<{type(self).__name__}({cfg}) networks={self.n_networks}>"
 
 
 def _axes(ax):
