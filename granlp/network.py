@@ -427,18 +427,18 @@ class _NpzReader:
     """A ``.npz`` file read header first: every member's shape and dtype is known (and
     checked against its zip entry's size) before any data is decompressed."""
 
-    def __init__(self, path):
-        self.path = path
+    def __init__(self, path, error=NetworkFileError, what="network file"):
+        self.path, self._error = path, error
         try:
             self.zip = zipfile.ZipFile(path)
         except FileNotFoundError:
-            raise NetworkFileError(f"{path}: no such file") from None
+            raise error(f"{path}: no such file") from None
         except IsADirectoryError:
-            raise NetworkFileError(f"{path}: is a directory, not a network file") from None
+            raise error(f"{path}: is a directory, not a {what}") from None
         except PermissionError:
-            raise NetworkFileError(f"{path}: permission denied") from None
+            raise error(f"{path}: permission denied") from None
         except _READ_ERRORS as e:
-            raise NetworkFileError(f"{path}: not a .npz network file (not a readable zip archive: {e})") from None
+            raise error(f"{path}: not a .npz {what} (not a readable zip archive: {e})") from None
         try:
             self.members = self._headers()
         except BaseException:
@@ -471,7 +471,7 @@ class _NpzReader:
         return members
 
     def error(self, message):
-        return NetworkFileError(f"{self.path}: {message}")
+        return self._error(f"{self.path}: {message}")
 
     def close(self):
         self.zip.close()

@@ -327,3 +327,133 @@ def test_save_refuses_zero_networks(good, tmp_path):
     with pytest.raises(gl.InvalidParameterError, match="0 networks"):
         nets[2:].save(tmp_path / "empty.npz")
     assert not os.listdir(tmp_path)
+
+
+# -- ensemble checkpoints and results --------------------------------------------------
+
+_ENS = ("ensemble", "--width", 5, "--depth", 10, "--mu", 0.3, "--count", 8, "--seed", 1, "--workers", 1,
+        "--no-progress", "--observables", "f,sigma", "--chunk-size", 2)
+
+
+def _evil_pickle(path, marker):
+    """A pickle whose loading would create ``marker``."""
+    import pickle
+
+    class Evil:
+        def __reduce__(self):
+            return (open, (str(marker), "w"))
+
+    path.write_bytes(pickle.dumps({"kind": "granlp-ensemble", "x": Evil()}))
+    return path
+
+
+def _flip(src, dst, frac=0.5, bit=1):
+    b = bytearray(src.read_bytes())
+    b[int(len(b) * frac)] ^= bit
+    dst.write_bytes(bytes(b))
+    return dst
+
+
+def test_checkpoint_cli_refusals(tmp_path, capsys):
+    """Changed piling, a missing --disorder, other observables, flipped bits, pickles:
+    one line, exit 2; the same command resumes (a complete run: nothing to do).  The
+    main cases in child processes, the others through the same code in this process."""
+    from granlp.cli import main
+
+    run = tmp_path / "run.npz"
+    rc, out, err = _cli(*_ENS, "--disorder", 2, "--disorder-seed", 1, "--out", run)
+    assert rc == 0, err
+    marker = tmp_path / "PWNED"
+    evil = _evil_pickle(tmp_path / "evil.pkl", marker)
+    evil2 = _evil_pickle(tmp_path / "evil2.pkl", marker)
+    flip = _flip(run, tmp_path / "flip.npz")
+    flip2 = _flip(run, tmp_path / "flip2.npz", frac=0.9, bit=0x10)
+    same = (*_ENS, "--disorder", 2, "--disorder-seed", 1)
+    in_child = [
+        ((*_ENS, "--disorder", 2, "--disorder-seed", 2, "--out", run, "--resume"), "geometry.angles_sha256"),
+        ((*same, "--out", flip, "--resume"), "flip.npz"),
+        (("ensemble", "--mu", 0.3, "--summary", evil), "pickle"),
+        ((*_ENS, "--out", evil2, "--resume"), "pickle"),
+    ]
+    in_process = [
+        ((*_ENS, "--out", run, "--resume"), "geometry.angles_sha256"),
+        ((*same, "--observables", "f", "--out", run, "--resume"), "observable"),
+        (("ensemble", "--mu", 0.3, "--summary", flip2), "flip2.npz"),
+    ]
+    res = _cli_many([c for c, _ in in_child] + [(*same, "--out", run, "--resume")])
+    for argv in in_process:
+        rc = main([str(a) for a in argv[0]])
+        res.insert(len(res) - 1, (rc, *capsys.readouterr()))
+    for (argv, expect), (rc, out, err) in zip(in_child + in_process, res):
+        line = _one_line(out, err)
+        assert rc == 2 and expect in line, (argv, line)
+    assert not marker.exists()
+    assert res[-1][0] == 0, res[-1]
+    assert main(["ensemble", "--mu", "0.3", "--summary", str(run)]) == 0 and "8/8 networks" in capsys.readouterr()[0]
+    assert leftover_temporaries(tmp_path) == []
+
+
+def test_pickle_refused_without_loading(tmp_path):
+    from granlp.ensemble import CheckpointError, load_checkpoint
+    from granlp.ensemble.runner import load_result
+
+    marker = tmp_path / "created-by-unpickling"
+    evil = _evil_pickle(tmp_path / "old.pkl", marker)
+    for f in (load_checkpoint, load_result):
+        with pytest.raises(CheckpointError, match="pickle"):
+            f(evil)
+    assert not marker.exists()
+
+
+def _small_run(tmp_path, **kw):
+    from granlp.ensemble import run_ensemble
+    from granlp.observables import ChargeDistribution, ChargeFluctuations, CollectionProfile
+
+    problem = gl.Problem.create(gl.slab(5, 10, disorder=kw.pop("disorder", 2.0), disorder_seed=kw.pop("dseed", 1)), 0.3)
+    obs = {"f": ChargeDistribution(), "sigma": ChargeFluctuations(), "beta": CollectionProfile(cut=kw.pop("cut", 0.1))}
+    return run_ensemble(gl.SequentialBuilder(problem, **kw), obs, 8, seed=1, workers=1, chunk_size=2, progress=False,
+                        checkpoint=tmp_path / "ck.npz", resume=True)
+
+
+def test_signature_names_the_field(tmp_path):
+    from granlp.ensemble import CheckpointError
+
+    ref = _small_run(tmp_path)
+    again = _small_run(tmp_path)  # resumes a complete run: same result
+    np.testing.assert_array_equal(ref["f"].state["counts"], again["f"].state["counts"])
+    for kw, field in (({"dseed": 2}, "geometry.angles_sha256"), ({"disorder": 0.0}, "geometry.angles_sha256"),
+                      ({"cut": 0.2}, "observable.beta"), ({"schedule": "literal"}, "sampler.options")):
+        with pytest.raises(CheckpointError, match=field.replace(".", r"\.")):
+            _small_run(tmp_path, **kw)
+
+
+def test_checkpoint_roundtrip_and_checksum(tmp_path):
+    from granlp.ensemble import CheckpointError, load_checkpoint, save_checkpoint
+
+    rng = np.random.default_rng(5)
+    rng.random(3)
+    data = {"signature": {"count": 3}, "t": (1, np.int64(2), 2.5, float("nan")), "ss": np.random.SeedSequence(7, spawn_key=(1,)),
+            "rng": rng, "pending": {3: {"a": np.arange(4.0)}}, "s": "x"}
+    p = save_checkpoint(tmp_path / "c.npz", data)
+    back = load_checkpoint(p)
+    assert back["t"][:3] == (1, 2, 2.5) and type(back["t"][1]) is np.int64 and np.isnan(back["t"][3])
+    assert back["rng"].random() == rng.random()
+    assert back["ss"].spawn_key == (1,) and back["ss"].entropy == 7
+    np.testing.assert_array_equal(back["pending"][3]["a"], np.arange(4.0))
+    with pytest.raises(CheckpointError, match="cannot store"):
+        save_checkpoint(tmp_path / "d.npz", {"signature": {}, "f": lambda: 0})
+    assert sorted(os.listdir(tmp_path)) == ["c.npz"]
+    # an array altered with a consistent zip CRC is caught by the checksum
+    import zipfile
+
+    with zipfile.ZipFile(p) as zf:
+        members = {n: zf.read(n) for n in zf.namelist()}
+    name = next(n for n in members if n.startswith("arrays/"))
+    b = bytearray(members[name])
+    b[-1] ^= 1
+    members[name] = bytes(b)
+    with zipfile.ZipFile(tmp_path / "e.npz", "w") as zf:
+        for n, v in members.items():
+            zf.writestr(n, v)
+    with pytest.raises(CheckpointError, match="checksum"):
+        load_checkpoint(tmp_path / "e.npz")
