@@ -5,6 +5,7 @@ as arrays of shape ``(n_networks, depth, width)``.  Conventions are those of
 MODEL.md and :mod:`granlp.equations`.
 """
 
+import collections
 import json
 import math
 import os
@@ -28,7 +29,7 @@ from .errors import InvalidParameterError, NetworkFileError
 from .geometry import Geometry
 from .problem import Problem
 
-__all__ = ["Networks", "incoming", "cascade", "load", "iter_load", "FORCE_KEYS", "MAX_LOAD_BYTES", "MAX_MEMBERS",
+__all__ = ["Networks", "Stress", "incoming", "cascade", "load", "iter_load", "FORCE_KEYS", "MAX_LOAD_BYTES", "MAX_MEMBERS",
            "MAX_TEXT_CHARS", "MAX_EFFORT_COLUMNS", "STREAM_BYTES"]
 
 #: The per-bead unknowns, in the order used everywhere.
@@ -103,6 +104,35 @@ def cascade(geometry, split):
     return q1, q2
 
 
+class Stress(collections.namedtuple("Stress", ("sxx", "szz", "sxz"))):
+    """Stress at each bead, returned by :meth:`Networks.stress`.
+
+    Attributes
+    ----------
+    sxx, szz, sxz : numpy.ndarray, shape (n, depth, width)
+        Horizontal normal, vertical normal and shear stress (units of the bead
+        weight, per bead).
+    """
+
+    __slots__ = ()
+
+
+class _CalledArray(np.ndarray):
+    """An array that can also be called, for the older method spelling
+    (``nets.beta()``); calling it warns and returns the plain array."""
+
+    def __call__(self):
+        import warnings
+
+        warnings.warn("Networks.beta is a property: write nets.beta instead of nets.beta()",
+                      DeprecationWarning, stacklevel=2)
+        return np.asarray(self)
+
+    def __array_wrap__(self, obj, context=None, return_scalar=False):
+        out = np.asarray(obj)
+        return out[()] if return_scalar else out
+
+
 class Networks:
     """One or several force networks of one problem.
 
@@ -121,6 +151,34 @@ class Networks:
         Per-network cost records (draws, failures, solver iterations, ...).
     info : dict, optional
         Sampler options and other metadata (JSON-serialisable).
+
+    Attributes
+    ----------
+    problem : Problem
+        The piling and contact law every network of the set solves (``geometry``
+        and ``law`` are its two parts).
+    q1, q2, s1, s2 : numpy.ndarray, shape (n, depth, width)
+        The forces, as given.
+    charge, f, beta : numpy.ndarray, shape (n, depth, width)
+        Derived per-bead arrays (properties; see each).
+    sampler, seed, effort, info
+        As given.
+
+    Notes
+    -----
+    Convention: a derived quantity that is one array without options is a
+    property (``charge``, ``f``, ``beta``); one that returns several arrays or
+    takes an option is a method (``incoming()``, ``contacts()``,
+    ``incoming_contacts()``, ``redistribution()``, and ``stress(definition)``,
+    which returns the named tuple :class:`Stress`).
+
+    Examples
+    --------
+    >>> import granlp as gl
+    >>> nets = gl.SequentialBuilder(gl.Problem.create(gl.slab(15, 100), 0.4)).run(3, seed=1)
+    >>> nets.f.shape
+    (3, 100, 15)
+    >>> sxx, szz, sxz = nets.stress()
     """
 
     def __init__(self, problem, q1, q2, s1, s2, sampler="unknown", seed=None, effort=None, info=None):
@@ -277,15 +335,28 @@ class Networks:
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.where(C > 0, self.q1 / C, np.nan), np.where(C > 0, self.q2 / C, np.nan)
 
+    @property
     def beta(self):
-        """Collection parameter ``beta = (q2 - q1)/(Q2 - Q1)`` (NaN where Q1 = Q2)."""
+        """Collection parameter ``beta = (q2 - q1)/(Q2 - Q1)``, shape (n, depth, width).
+
+        Dimensionless; NaN where ``Q1 = Q2``.  A property like ``charge`` and ``f``
+        (``nets.beta()``, the older spelling, still works and warns).
+        """
         Q1, Q2, _, _ = self.incoming()
         d = Q2 - Q1
         with np.errstate(invalid="ignore", divide="ignore"):
-            return np.where(d != 0, (self.q2 - self.q1) / d, np.nan)
+            out = np.where(d != 0, (self.q2 - self.q1) / d, np.nan)
+        return out.view(_CalledArray)
 
     def stress(self, definition="eq15"):
-        """Stress at each bead from the forces it receives: ``sxx, szz, sxz``.
+        """Stress at each bead from the forces it receives.
+
+        Returns
+        -------
+        Stress
+            Named tuple ``(sxx, szz, sxz)`` of arrays of shape (n, depth, width), in
+            units of the bead weight (per bead); unpacks like the plain 3-tuple of
+            earlier versions.
 
         Parameters
         ----------
@@ -298,10 +369,10 @@ class Networks:
             tangential terms with it.
         """
         if definition == "eq15":
-            return stress(*self.incoming_contacts())
+            return Stress(*stress(*self.incoming_contacts()))
         if definition == "contact":
             trig = self.geometry.contact_trig()
-            return contact_stress(*self.incoming(), trig[0], trig[1])
+            return Stress(*contact_stress(*self.incoming(), trig[0], trig[1]))
         raise InvalidParameterError(f"definition must be 'eq15' or 'contact', got {definition!r}")
 
     # -- files -------------------------------------------------------------

@@ -43,7 +43,7 @@ def stats_of(nets, z0):
     """Per-network statistics over layers z0.. (bottom part)."""
     f = nets.f[:, z0:, :]
     qt1 = nets.redistribution()[0][:, z0:, :]
-    beta = nets.beta()[:, z0:, :]
+    beta = nets.beta[:, z0:, :]
     Q1, Q2, _, _ = nets.incoming()
     Q1, Q2 = Q1[:, z0:, :], Q2[:, z0:, :]
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -200,7 +200,7 @@ def test_beta_identities_on_builder_networks(bias):
     tot = Q1 + Q2
     ok = np.abs(Q1 - Q2) > 1e-6 * tot
     assert ok.sum() > 1000
-    b = nets.beta()
+    b = nets.beta
     # eq. (11) in MODEL.md conventions
     assert np.allclose(b[ok], beta_eq11(nets)[ok], rtol=1e-8, atol=1e-8)
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -107,3 +107,22 @@ def test_readable_reprs():
     r = repr(ChargeDistribution())
     assert r == "<ChargeDistribution(edges=200 bins of 0.05 on [0, 10], depth='bottom-half') networks=0>"
     assert len(repr(CollectionProfile())) < 100
+
+
+def test_networks_api_conventions(slab_networks):
+    import warnings
+
+    nets = slab_networks
+    beta = nets.beta  # a property, like charge and f
+    assert beta.shape == nets.charge.shape == nets.f.shape
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        old = nets.beta()  # the older spelling still works, and says so
+    assert any(issubclass(x.category, DeprecationWarning) for x in w)
+    assert np.array_equal(old, beta, equal_nan=True) and type(old) is np.ndarray
+    assert type(np.nanmean(beta)) in (float, np.float64) and type(beta * 2) is np.ndarray
+    st = nets.stress()
+    assert isinstance(st, gl.network.Stress) and st._fields == ("sxx", "szz", "sxz")
+    sxx, szz, sxz = st
+    assert sxx is st.sxx and np.array_equal(st[1], szz)
+    assert nets.problem.geometry is nets.geometry and nets.problem.law is nets.law

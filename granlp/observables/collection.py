@@ -78,7 +78,7 @@ class CollectionProfile(Observable):
         n = len(networks)
         rows = depth_rows(self.depth, networks.geometry.depth)
         Q1, Q2, _, _ = (a[:, rows] for a in networks.incoming())
-        beta = networks.beta()[:, rows]
+        beta = np.asarray(networks.beta[:, rows])
         f = networks.f[:, rows]
         m = np.broadcast_to(networks.geometry.mask[rows], f.shape)
         tot = Q1 + Q2
