@@ -3,7 +3,7 @@
 Example (the paper's Fig. 4/7 set-up at a small size)::
 
     granlp ensemble --mu 0.2 --width 15 --depth 200 --count 1000 --seed 1 \\
-        --workers 2 --out runs/mu0.2.pkl
+        --workers 2 --out runs/mu0.2.npz
 
 Interrupt it (Ctrl-C, SIGTERM, or a kill) and run the same command with
 ``--resume``: it continues from the last checkpoint to the same final result.
@@ -51,7 +51,7 @@ def add_arguments(parser, sampler=None):
     e.add_argument("--beta-cut", type=float, default=0.1, help="|Q1-Q2|/(Q1+Q2) cut for beta (default 0.1)")
     e.add_argument("--tail-window", nargs=2, default=["1.5", "auto"], metavar=("F_LO", "F_HI"),
                    help="f window of the tail fit (default 1.5 auto: up to the last bin with 25 counts)")
-    e.add_argument("--out", default=None, help="result file (a pickle; also the checkpoint while running)")
+    e.add_argument("--out", default=None, help="result file (a .npz archive, docs/file-format.md; also the checkpoint while running)")
     e.add_argument("--checkpoint-every", type=float, default=30.0, help="seconds between checkpoints (default 30; 0: every chunk)")
     e.add_argument("--resume", action="store_true", help="continue the run saved in --out")
     e.add_argument("--summary", default=None, metavar="FILE", help="print the summary of a saved result and exit")
@@ -136,7 +136,9 @@ def print_summary(summary, file=None):
 
 
 def _write_json(path, summary):
-    with open(path, "w") as fh:
+    from .._atomic import atomic_write
+
+    with atomic_write(path, "w") as fh:
         json.dump(summary, fh, indent=2, default=float)
         fh.write("\n")
 

@@ -105,9 +105,13 @@ def cmd_feasible(args):
         print(f"infeasible: no exact network ({problem}; backend {args.backend}, raw status {res.raw_status!r})")
         print(f"  {cert.check}; certificate supported on {span}")
         if args.certificate_out:
-            np.savez(args.certificate_out, y_eq=cert.y_eq, y_extra=cert.y_extra, lower=cert.check.lower,
-                     upper=cert.check.upper, support_layers=layers)
-            print(f"  wrote the certificate to {args.certificate_out}")
+            from .._atomic import atomic_write
+
+            out = args.certificate_out if args.certificate_out.endswith(".npz") else args.certificate_out + ".npz"
+            with atomic_write(out) as fh:
+                np.savez(fh, y_eq=cert.y_eq, y_extra=cert.y_extra, lower=cert.check.lower,
+                         upper=cert.check.upper, support_layers=layers)
+            print(f"  wrote the certificate to {out}")
         return 1
     raise GranlpError(f"LP returned {res.status} ({res.raw_status})")
 
@@ -135,6 +139,8 @@ def cmd_envelope(args):
 
         matplotlib.use("Agg")
         ax = plot_envelope(env, ens, label=str(problem))
-        ax.figure.savefig(args.plot, dpi=150, bbox_inches="tight")
+        from .._atomic import atomic_savefig
+
+        atomic_savefig(ax.figure, args.plot, dpi=150, bbox_inches="tight")
         print(f"  wrote {args.plot}")
     return 0

@@ -200,7 +200,7 @@ class EnsembleResult:
         return out
 
     def save(self, path):
-        """Write the result (a pickle, same layout as a final checkpoint)."""
+        """Write the result (the checkpoint format, :mod:`granlp.ensemble.checkpoint`; no pickle)."""
         return save_checkpoint(path, _checkpoint_data(self.signature, self.observables, len(_chunks(self.count, self.chunk_size)),
                                                       {}, self.effort, self.elapsed))
 

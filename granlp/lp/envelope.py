@@ -52,9 +52,14 @@ class Envelope:
 
     def save(self, path):
         """Write the envelope to a ``.npz`` file."""
+        from .._atomic import atomic_write
+
         path = os.fspath(path)
-        np.savez(path, z=self.z, columns=self.columns, x=self.x, cmin=self.cmin, cmax=self.cmax,
-                 mean_charge=self.mean_charge, times=self.times, info=np.str_(repr(self.info)))
+        if not path.endswith(".npz"):
+            path += ".npz"
+        with atomic_write(path) as fh:
+            np.savez(fh, z=self.z, columns=self.columns, x=self.x, cmin=self.cmin, cmax=self.cmax,
+                     mean_charge=self.mean_charge, times=self.times, info=np.str_(repr(self.info)))
         return path
 
     def contains(self, charges, rtol=1e-9):
