@@ -29,11 +29,15 @@ from .errors import InvalidParameterError, NetworkFileError
 from .geometry import Geometry
 from .problem import Problem
 
-__all__ = ["Networks", "Stress", "incoming", "cascade", "load", "iter_load", "FORCE_KEYS", "MAX_LOAD_BYTES", "MAX_MEMBERS",
-           "MAX_TEXT_CHARS", "MAX_EFFORT_COLUMNS", "STREAM_BYTES"]
+__all__ = ["Networks", "Stress", "incoming", "cascade", "load", "iter_load", "FORCE_KEYS", "MODELS", "MAX_LOAD_BYTES",
+           "MAX_MEMBERS", "MAX_TEXT_CHARS", "MAX_EFFORT_COLUMNS", "STREAM_BYTES"]
 
 #: The per-bead unknowns, in the order used everywhere.
 FORCE_KEYS = ("q1", "q2", "s1", "s2")
+
+#: The physics a network obeys: ``"vector"`` (forces with friction, eq. 1 and the
+#: contact law) or ``"scalar"`` (the q-model: vertical charges only, ``s = 0``).
+MODELS = ("vector", "scalar")
 
 
 def incoming(geometry, q1, q2, s1, s2):
@@ -151,6 +155,9 @@ class Networks:
         Per-network cost records (draws, failures, solver iterations, ...).
     info : dict, optional
         Sampler options and other metadata (JSON-serialisable).
+    model : {"vector", "scalar"}, optional
+        The physics the networks obey, which the shared checker verifies (see
+        :data:`MODELS`); default ``"vector"``.
 
     Attributes
     ----------
@@ -161,7 +168,7 @@ class Networks:
         The forces, as given.
     charge, f, beta : numpy.ndarray, shape (n, depth, width)
         Derived per-bead arrays (properties; see each).
-    sampler, seed, effort, info
+    sampler, seed, effort, info, model
         As given.
 
     Notes
@@ -181,9 +188,12 @@ class Networks:
     >>> sxx, szz, sxz = nets.stress()
     """
 
-    def __init__(self, problem, q1, q2, s1, s2, sampler="unknown", seed=None, effort=None, info=None):
+    def __init__(self, problem, q1, q2, s1, s2, sampler="unknown", seed=None, effort=None, info=None, model="vector"):
         if not isinstance(problem, Problem):
             raise TypeError("problem must be a granlp.Problem")
+        if model not in MODELS:
+            raise InvalidParameterError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
+        self.model = model
         arrays = []
         for name, a in zip(FORCE_KEYS, (q1, q2, s1, s2)):
             a = np.asarray(a)
@@ -238,7 +248,7 @@ class Networks:
         return Networks(
             self.problem,
             self.q1[k], self.q2[k], self.s1[k], self.s2[k],
-            self.sampler, self.seed, {e: v[k] for e, v in self.effort.items()}, self.info,
+            self.sampler, self.seed, {e: v[k] for e, v in self.effort.items()}, self.info, self.model,
         )
 
     def __iter__(self):
@@ -246,7 +256,7 @@ class Networks:
             yield self[k]
 
     def __repr__(self):
-        return f"<Networks: {len(self)} x {self.problem!r}, sampler={self.sampler!r}>"
+        return f"<Networks: {len(self)} x {self.problem!r}, sampler={self.sampler!r}, model={self.model!r}>"
 
     @classmethod
     def concatenate(cls, parts):
@@ -276,12 +286,14 @@ class Networks:
                 raise ValueError("cannot concatenate networks of different problems")
             if p.sampler != first.sampler:
                 raise ValueError(f"cannot concatenate networks of different samplers ({first.sampler!r} and {p.sampler!r})")
+            if p.model != first.model:
+                raise ValueError(f"cannot concatenate networks of different models ({first.model!r} and {p.model!r})")
         keys = set(first.effort)
         effort = {k: np.concatenate([p.effort[k] for p in parts]) for k in keys if all(k in p.effort for p in parts)}
         return cls(
             first.problem,
             *(np.concatenate([getattr(p, k) for p in parts]) for k in FORCE_KEYS),
-            sampler=first.sampler, seed=first.seed, effort=effort, info=first.info,
+            sampler=first.sampler, seed=first.seed, effort=effort, info=first.info, model=first.model,
         )
 
     @property
@@ -384,6 +396,7 @@ class Networks:
             mask=g.mask, lid=g.lid, theta1=g.theta1, theta2=g.theta2,
             mu=np.float64(self.law.mu), bias=np.float64(self.law.bias), weight=np.float64(g.weight),
             geometry=np.str_(g.kind), cyclic=np.bool_(g.cyclic), sampler=np.str_(self.sampler),
+            model=np.str_(self.model),
             seed=np.str_(json.dumps(self.seed)),
             version=np.str_(__version__),
             params=np.str_(json.dumps(g.params, default=str)),
@@ -734,6 +747,25 @@ def _read_seed(field):
         return s
 
 
+def _read_model(lay, sampler, forces):
+    """The ``model`` field.  A file without it is scalar only when it has ``s1 = s2 = 0``
+    everywhere (in ``forces``) and its sampler declares the scalar model: a vector
+    network may have ``s = 0`` too (at ``mu >= cot 60``)."""
+    if "model" in lay.reader:
+        model = lay.text("model")
+        if model not in MODELS:
+            raise lay.reader.error(f"model must be one of {', '.join(MODELS)}, got {_short(model)}")
+        return model
+    if np.any(forces[2] != 0) or np.any(forces[3] != 0):
+        return "vector"
+    from .samplers import SAMPLERS, get_sampler  # lazily: the samplers import this module
+
+    try:
+        return getattr(get_sampler(sampler), "model", "vector") if sampler in SAMPLERS else "vector"
+    except ValueError:  # a sampler this installation lacks
+        return "vector"
+
+
 def load(path, max_bytes=None):
     """Read a ``.npz`` network file (docs/file-format.md), written by granlp or any tool.
 
@@ -771,7 +803,8 @@ def load(path, max_bytes=None):
         problem = lay.problem()
         sampler, seed, info, effort = lay.metadata()
         forces = [r.read(k).astype(float, copy=False) for k in FORCE_KEYS]
-    return Networks(problem, *forces, sampler=sampler, seed=seed, effort=effort, info=info)
+        model = _read_model(lay, sampler, forces)
+    return Networks(problem, *forces, sampler=sampler, seed=seed, effort=effort, info=info, model=model)
 
 
 def iter_load(path, batch=None):
@@ -820,6 +853,7 @@ def iter_load(path, batch=None):
             k = len(blocks[0])
             part = {e: v[start:start + k] for e, v in effort.items()}
             yield start, Networks(problem, *(b.astype(float) for b in blocks), sampler=sampler, seed=seed,
+                                  model=_read_model(lay, sampler, blocks),
                                   effort=part, info=info)
             start += k
         if start != lay.n:

@@ -45,6 +45,9 @@ class Sampler:
 
     #: Name written in the ``sampler`` field of network files.
     name = "base"
+    #: The physics of the networks it draws (:data:`granlp.network.MODELS`),
+    #: which the shared checker verifies.
+    model = "vector"
 
     def __init__(self, problem):
         if not isinstance(problem, Problem):
@@ -89,7 +92,8 @@ class Sampler:
 
     def _verified(self, forces, effort, ss):
         """One network of ``forces = (q1, q2, s1, s2)``, verified by the shared checker."""
-        nets = Networks(self.problem, *forces, sampler=self.name, seed=seed_record(ss), effort=effort, info=self.options())
+        nets = Networks(self.problem, *forces, sampler=self.name, seed=seed_record(ss), effort=effort, info=self.options(),
+                        model=self.model)
         verify(nets)
         return nets
 

@@ -9,9 +9,9 @@ upper-right neighbour), adds its weight, and passes the charge
 
 with ``q`` drawn independently at each bead.  The top layer receives the lid,
 ``Q1 = Q2 = C0/2``; a missing upper neighbour (heap edge) gives nothing.  There are
-no horizontal forces: the networks carry ``s1 = s2 = 0`` and ``sampler = "qmodel"``,
+no horizontal forces: the networks carry ``s1 = s2 = 0`` and ``model = "scalar"``,
 and the shared checker verifies them as scalar networks (vertical balance,
-``q >= 0``, ``s = 0``; see :data:`granlp.check.SCALAR_SAMPLERS`).  They are *not*
+``q >= 0``, ``s = 0``; see :mod:`granlp.check`).  They are *not*
 mechanically balanced vector networks (torque and horizontal balance do not hold).
 
 Distributions of ``q``
@@ -83,6 +83,7 @@ class QModelSampler(Sampler):
     """
 
     name = "qmodel"
+    model = "scalar"
 
     def __init__(self, problem, q_max=1.0, distribution=None):
         super().__init__(problem)
