@@ -110,11 +110,15 @@ def test_qmodel_P_of_f_is_the_mean_field(qnets):
 
 def test_qmodel_sigma_f_profile(qnets):
     obs = ChargeFluctuations().accumulate(qnets)
-    s = obs.sigma()
+    s = obs.sigma_f()
     assert s.value.shape == (40,)
     assert np.all(np.abs(s.value - math.sqrt(0.5)) < 0.05)
     r = obs.sigma_range()
     assert abs(r.value - math.sqrt(0.5)) < 4 * r.error + 5e-3
+    # one number, two observables: the pooled profile is the distribution's sigma_f
+    assert r.value == pytest.approx(ChargeDistribution(edges=np.linspace(0, 40, 801)).accumulate(qnets).sigma_f().value, rel=1e-12)
+    with pytest.warns(DeprecationWarning):
+        assert np.array_equal(obs.sigma().value, s.value)
 
 
 def test_qmodel_pi_is_flat(qnets):

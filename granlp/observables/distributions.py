@@ -208,7 +208,17 @@ class ChargeDistribution(_Histogram):
         return float(np.sum(P * w)), float(np.sum(self.centers * P * w))
 
     def sigma_f(self):
-        """Standard deviation of ``f`` over the depth range (pooled over beads)."""
+        """``sigma_f``: the standard deviation of ``f`` over the depth range.
+
+        Pooled over every bead of the layers of ``depth`` and every network (exact,
+        not binned; the same as :meth:`std`).
+
+        Returns
+        -------
+        Estimate
+            A scalar with its jackknife error; dimensionless.  Per layer:
+            :meth:`ChargeFluctuations.sigma_f`.
+        """
         return self.std()
 
     def tail_fit(self, window=(1.5, None), min_count=25):
@@ -378,11 +388,38 @@ class ChargeFluctuations(Observable):
         return {"beads": ok.sum(axis=-1), "sum": f0.sum(axis=-1), "sum2": (f0 * f0).sum(axis=-1)}
 
     def sigma(self):
-        """``sigma_f(z)`` for every layer, shape (depth,)."""
+        """Older name of :meth:`sigma_f` (warns)."""
+        import warnings
+
+        warnings.warn("ChargeFluctuations.sigma() is now sigma_f()", DeprecationWarning, stacklevel=2)
+        return self.sigma_f()
+
+    def sigma_f(self):
+        """``sigma_f(z)``, the standard deviation of ``f`` in every layer.
+
+        Returns
+        -------
+        Estimate
+            Values and jackknife errors, shape (depth,); dimensionless.  The value
+            pooled over a range of layers is :meth:`sigma_range` (or, with the
+            distribution, :meth:`ChargeDistribution.sigma_f`).
+        """
         return self._jackknife(lambda s: np.sqrt(np.maximum(s["sum2"] / s["beads"] - (s["sum"] / s["beads"]) ** 2, 0.0)))
 
     def sigma_range(self, depth="bottom-half"):
-        """``sigma_f`` pooled over a depth range (default the bottom half)."""
+        """``sigma_f`` pooled over a depth range.
+
+        Parameters
+        ----------
+        depth : "bottom-half", "all", int or (z_min, z_max)
+            Layers pooled (default the bottom half), as in :func:`depth_rows`.
+
+        Returns
+        -------
+        Estimate
+            A scalar; the same number as ``ChargeDistribution(depth=depth).sigma_f()``
+            on the same networks.
+        """
         self._require()
         rows = depth_rows(depth, self.geometry.depth)
 
@@ -395,7 +432,7 @@ class ChargeFluctuations(Observable):
     def plot(self, ax=None, **kwargs):
         """``sigma_f`` against the depth ``z`` (layers); returns the Axes."""
         ax = _axes(ax)
-        s, e = self.sigma()
+        s, e = self.sigma_f()
         z = np.arange(len(s))
         ax.errorbar(z, s, yerr=e, **kwargs)
         ax.set_xlabel("depth $z$ (layers)")
