@@ -151,7 +151,7 @@ class ComparisonResult:
 
     Made by :func:`compare`; written by :func:`write_report`.
 
-    Attributes
+    Parameters
     ----------
     problem : Problem
         The piling and contact law compared on.

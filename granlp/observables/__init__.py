@@ -73,7 +73,20 @@ OBSERVABLES = {
 
 def make_observable(name, **kwargs):
     """A fresh observable by its command-line name (``f``, ``sigma``, ``pi``, ``beta``,
-    ``response``, ``heap``, ``stress``, ``contacts``)."""
+    ``response``, ``heap``, ``stress``, ``contacts``).
+
+    Parameters
+    ----------
+    name : str
+        Command-line name.
+    **kwargs
+        Passed to the observable's constructor.
+
+    Returns
+    -------
+    Observable
+        Empty.
+    """
     try:
         cls = OBSERVABLES[name]
     except KeyError:

@@ -42,11 +42,14 @@ DEFAULT_GROUPS = 20
 class Estimate:
     """A value with its Monte Carlo (jackknife) standard error.
 
-    Attributes
+    Unpacks as ``value, error = estimate``; ``float(estimate)`` is the value.
+
+    Parameters
     ----------
     value : numpy.ndarray or float
+        The estimate (units of the quantity estimated).
     error : numpy.ndarray or float
-        One standard error (NaN when it cannot be estimated).
+        One standard error, same shape (NaN when it cannot be estimated).
     """
 
     __slots__ = ("value", "error")
@@ -181,7 +184,13 @@ class Observable:
 
     # -- to implement ----------------------------------------------------------
     def config(self):
-        """Parameters that must agree for two observables to merge (JSON-able)."""
+        """Parameters that must agree for two observables to merge.
+
+        Returns
+        -------
+        dict
+            JSON-serialisable configuration (bins, depth range, ...).
+        """
         return {}
 
     def _spec(self, geometry):
@@ -195,6 +204,7 @@ class Observable:
     # -- provided --------------------------------------------------------------
     @property
     def n_networks(self):
+        """Networks accumulated so far (int)."""
         return 0 if self.state is None else int(self.state["_n"].sum())
 
     @property
@@ -259,14 +269,43 @@ class Observable:
         self._next = max(self._next, start + n)
 
     def group_state(self, g):
-        """The state of group ``g`` alone (a dict of arrays without the group axis)."""
+        """The state of one jackknife group alone.
+
+        Parameters
+        ----------
+        g : int
+            Group index, ``0 <= g < groups``.
+
+        Returns
+        -------
+        dict of numpy.ndarray
+            Copies of the group's arrays (the group axis removed).
+        """
         self._require()
         return {k: v[g].copy() for k, v in self.state.items()}
 
     def add_group_state(self, g, state, geometry, law=None):
-        """Add a state of one group (from :meth:`group_state` of a compatible
-        observable filled elsewhere) to group ``g``.  Used by the ensemble runner,
-        so that only one group's arrays travel back from a worker."""
+        """Add the state of one group, filled elsewhere, to group ``g``.
+
+        Used by the ensemble runner, so that only one group's arrays travel back
+        from a worker.
+
+        Parameters
+        ----------
+        g : int
+            Group index.
+        state : dict of numpy.ndarray
+            From :meth:`group_state` of a compatible observable.
+        geometry : Geometry
+            Geometry of the networks behind ``state``.
+        law : ContactLaw, optional
+            Their contact law.
+
+        Returns
+        -------
+        Observable
+            ``self``.
+        """
         if self.state is None:
             self._init_state(geometry, law)
         else:
@@ -277,6 +316,11 @@ class Observable:
 
     def merge(self, other):
         """Add the state of ``other`` (same type and config, disjoint networks) to this one.
+
+        Parameters
+        ----------
+        other : Observable
+            Filled with other networks (another worker, another run).
 
         Returns
         -------
@@ -297,7 +341,12 @@ class Observable:
         return self
 
     def empty_copy(self):
-        """A fresh observable with the same configuration and no state."""
+        """A fresh observable with the same configuration and no state.
+
+        Returns
+        -------
+        Observable
+        """
         new = copy.copy(self)
         new.state = None
         new.geometry = None
@@ -306,7 +355,12 @@ class Observable:
         return new
 
     def copy(self):
-        """A deep copy (state included)."""
+        """A deep copy (state included).
+
+        Returns
+        -------
+        Observable
+        """
         return copy.deepcopy(self)
 
     def _require(self):

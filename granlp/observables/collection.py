@@ -25,6 +25,16 @@ def beta_eq11(networks):
     """``beta`` from the horizontal charge, eq. (11): ``-1 + 2 t (S1 + S2)/(Q1 - Q2)``.
 
     NaN where ``Q1 = Q2``.  Equal to :meth:`granlp.Networks.beta` up to rounding.
+
+    Parameters
+    ----------
+    networks : Networks
+        Any networks.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, depth, width)
+        Dimensionless ``beta`` of every bead.
     """
     from ..equations import TAN
 
@@ -62,11 +72,19 @@ class CollectionProfile(Observable):
         self.cut = float(cut)
 
     def config(self):
+        """Parameters that must agree for two profiles to merge.
+
+        Returns
+        -------
+        dict
+            ``edges``, ``depth``, ``cut``.
+        """
         return {"edges": self.edges.tolist(), "depth": self.depth if not isinstance(self.depth, tuple) else list(self.depth),
                 "cut": self.cut}
 
     @property
     def centers(self):
+        """Bin centres in ``f``, shape (bins,)."""
         return 0.5 * (self.edges[1:] + self.edges[:-1])
 
     def _spec(self, geometry):
@@ -98,24 +116,59 @@ class CollectionProfile(Observable):
         return {"count": count, "sum": s1, "sum2": s2, "kept": keep.sum(axis=(1, 2)), "beads": m.sum(axis=(1, 2))}
 
     def mean(self):
-        """``<beta>`` per bin of ``f`` (NaN in empty bins)."""
+        """``<beta>`` per bin of ``f`` (NaN in empty bins).
+
+        Returns
+        -------
+        Estimate
+            Shape (bins,), dimensionless.
+        """
         return self._jackknife(lambda s: s["sum"] / s["count"])
 
     def std(self):
-        """Standard deviation of ``beta`` per bin (the paper: "of the order of 1")."""
+        """Standard deviation of ``beta`` per bin (the paper: "of the order of 1").
+
+        Returns
+        -------
+        Estimate
+            Shape (bins,), dimensionless.
+        """
         return self._jackknife(lambda s: np.sqrt(np.maximum(s["sum2"] / s["count"] - (s["sum"] / s["count"]) ** 2, 0.0)))
 
     def overall(self):
-        """``<beta>`` over all kept beads, whatever their ``f``."""
+        """``<beta>`` over all kept beads, whatever their ``f``.
+
+        Returns
+        -------
+        Estimate
+            A scalar, dimensionless.
+        """
         return self._jackknife(lambda s: s["sum"].sum() / s["count"].sum())
 
     def kept_fraction(self):
-        """Fraction of the beads of the depth range that pass the cut."""
+        """Fraction of the beads of the depth range that pass the cut.
+
+        Returns
+        -------
+        float
+            Between 0 and 1.
+        """
         self._require()
         return float(self.state["kept"].sum() / self.state["beads"].sum())
 
     def at(self, f):
-        """``<beta>`` in the bin containing ``f`` (e.g. ``at(1)``, ``at(3)``)."""
+        """``<beta>`` in the bin containing ``f`` (e.g. ``at(1)``, ``at(3)``).
+
+        Parameters
+        ----------
+        f : float
+            Rescaled charge.
+
+        Returns
+        -------
+        Estimate
+            A scalar, dimensionless.
+        """
         j = int(np.searchsorted(self.edges, f, side="right") - 1)
         if not 0 <= j < len(self.edges) - 1:
             raise ValueError(f"f = {f} is outside the bins")

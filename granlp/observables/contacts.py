@@ -40,6 +40,13 @@ class ContactStatus(Observable):
         self.rtol = float(rtol)
 
     def config(self):
+        """Parameters that must agree for two observables to merge.
+
+        Returns
+        -------
+        dict
+            ``depth``, ``rtol``.
+        """
         return {"depth": self.depth if not isinstance(self.depth, tuple) else list(self.depth), "rtol": self.rtol}
 
     def _spec(self, geometry):
@@ -67,9 +74,21 @@ class ContactStatus(Observable):
         return res
 
     def fraction_at_limit(self):
-        """Fraction of contacts (open ones included in the denominator) at a Coulomb edge."""
+        """Fraction of contacts (open ones included in the denominator) at a Coulomb edge.
+
+        Returns
+        -------
+        Estimate
+            A scalar between 0 and 1.
+        """
         return self._jackknife(lambda s: s["at_limit"] / s["contacts"])
 
     def fraction_open(self):
-        """Fraction of contacts that carry no force."""
+        """Fraction of contacts that carry no force.
+
+        Returns
+        -------
+        Estimate
+            A scalar between 0 and 1.
+        """
         return self._jackknife(lambda s: s["open"] / s["contacts"])

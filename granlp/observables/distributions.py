@@ -35,13 +35,35 @@ DEFAULT_F_EDGES = np.linspace(0.0, 10.0, 201)
 
 
 def mean_field_pdf(f):
-    """q-model mean field of Liu et al. for N = 2, ``P_MF(f) = 4 f exp(-2 f)`` (eq. 9)."""
+    """q-model mean field of Liu et al. for N = 2, ``P_MF(f) = 4 f exp(-2 f)`` (eq. 9).
+
+    Parameters
+    ----------
+    f : array_like
+        Rescaled charges.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``P_MF(f)``, same shape as ``f`` (0 for ``f < 0``).
+    """
     f = np.asarray(f, dtype=float)
     return np.where(f >= 0, 4.0 * f * np.exp(-2.0 * f), 0.0)
 
 
 def mean_field_cdf(f):
-    """Cumulative of :func:`mean_field_pdf`: ``1 - (1 + 2f) exp(-2f)`` for ``f >= 0``."""
+    """Cumulative of :func:`mean_field_pdf`: ``1 - (1 + 2f) exp(-2f)`` for ``f >= 0``.
+
+    Parameters
+    ----------
+    f : array_like
+        Rescaled charges.
+
+    Returns
+    -------
+    numpy.ndarray
+        Same shape as ``f``.
+    """
     f = np.asarray(f, dtype=float)
     return np.where(f >= 0, 1.0 - (1.0 + 2.0 * f) * np.exp(-2.0 * f), 0.0)
 
@@ -202,7 +224,13 @@ class ChargeDistribution(_Histogram):
         return self._from_values(f.reshape(len(networks), -1))
 
     def normalisation(self):
-        """``(int P df, int f P df)`` on the bins (both 1 up to the bins' range and width)."""
+        """``(int P df, int f P df)`` on the bins (both 1 up to the bins' range and width).
+
+        Returns
+        -------
+        (float, float)
+            ``int P df`` and ``int f P df``.
+        """
         P = self.pdf().value
         w = self.widths
         return float(np.sum(P * w)), float(np.sum(self.centers * P * w))
@@ -331,7 +359,13 @@ class RedistributionDistribution(_Histogram):
         return self._from_values(np.concatenate([v1.reshape(n, -1), v2.reshape(n, -1)], axis=1))
 
     def range(self):
-        """Smallest and largest bin with a count: the observed support of ``Pi``."""
+        """Smallest and largest bin with a count: the observed support of ``Pi``.
+
+        Returns
+        -------
+        (float, float)
+            Lowest and highest edge of a non-empty bin.
+        """
         c = self.total_counts()
         nz = np.flatnonzero(c)
         return float(self.edges[nz[0]]), float(self.edges[nz[-1] + 1])
@@ -388,7 +422,13 @@ class ChargeFluctuations(Observable):
         return {"beads": ok.sum(axis=-1), "sum": f0.sum(axis=-1), "sum2": (f0 * f0).sum(axis=-1)}
 
     def sigma(self):
-        """Older name of :meth:`sigma_f` (warns)."""
+        """Older name of :meth:`sigma_f` (warns).
+
+        Returns
+        -------
+        Estimate
+            As :meth:`sigma_f`.
+        """
         import warnings
 
         warnings.warn("ChargeFluctuations.sigma() is now sigma_f()", DeprecationWarning, stacklevel=2)
@@ -430,7 +470,19 @@ class ChargeFluctuations(Observable):
         return self._jackknife(f)
 
     def plot(self, ax=None, **kwargs):
-        """``sigma_f`` against the depth ``z`` (layers); returns the Axes."""
+        """``sigma_f`` against the depth ``z`` (layers); returns the Axes.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw on (default: a new figure).
+        **kwargs
+            Passed to :meth:`matplotlib.axes.Axes.errorbar`.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
         ax = _axes(ax)
         s, e = self.sigma_f()
         z = np.arange(len(s))

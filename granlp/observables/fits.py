@@ -20,7 +20,9 @@ __all__ = ["fit_stretched_tail", "fit_line", "TailFit", "resolve_window"]
 class TailFit:
     """Result of the tail fit ``P(f) = A exp(-c f^alpha)`` (paper eq. 10).
 
-    Attributes
+    Made by :func:`fit_stretched_tail` and :meth:`ChargeDistribution.tail_fit`.
+
+    Parameters
     ----------
     alpha, alpha_err : float
         Exponent and its standard error (jackknife over groups of networks when
@@ -38,6 +40,8 @@ class TailFit:
         1 says that the functional form does not describe the window.
     fit_alpha_err : float
         Error of ``alpha`` from the least-squares covariance alone.
+    method : str
+        How the fit and its errors were made.
     """
 
     alpha: float
@@ -127,6 +131,13 @@ def fit_line(x, y, w=None):
     -------
     a, b : float
         Intercept and slope (NaN with fewer than two finite points).
+
+    Parameters
+    ----------
+    x, y : array_like
+        Points; non-finite ones are skipped.
+    w : array_like, optional
+        Weights (default equal).
     """
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)

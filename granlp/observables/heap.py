@@ -42,7 +42,13 @@ class HeapBaseCharge(Observable):
 
     def x(self):
         """Positions of the bottom beads relative to the centre of the bottom row
-        (bead diameters); NaN where no bead exists."""
+        (bead diameters); NaN where no bead exists.
+
+        Returns
+        -------
+        numpy.ndarray, shape (width,)
+            Bead diameters.
+        """
         self._require()
         g = self.geometry
         m = g.mask[-1]
@@ -51,17 +57,35 @@ class HeapBaseCharge(Observable):
         return np.where(m, x - xc, np.nan)
 
     def profile(self):
-        """Mean charge ``<C(x)>`` on the floor, shape (width,); NaN off the heap."""
+        """Mean charge ``<C(x)>`` on the floor, shape (width,); NaN off the heap.
+
+        Returns
+        -------
+        Estimate
+            Shape (width,), units of the bead weight.
+        """
         m = self.geometry.mask[-1] if self.geometry is not None else None
         return self._jackknife(lambda s: np.where(m, s["sum"] / s["_n"], np.nan))
 
     def fluctuation(self):
-        """Standard deviation of the charge under each bottom bead, network to network."""
+        """Standard deviation of the charge under each bottom bead, network to network.
+
+        Returns
+        -------
+        Estimate
+            Shape (width,), units of the bead weight.
+        """
         m = self.geometry.mask[-1] if self.geometry is not None else None
         return self._jackknife(lambda s: np.where(m, np.sqrt(np.maximum(s["sum2"] / s["_n"] - (s["sum"] / s["_n"]) ** 2, 0)), np.nan))
 
     def total(self):
-        """Mean total charge on the floor (equals the heap's weight plus lid, exactly)."""
+        """Mean total charge on the floor (equals the heap's weight plus lid, exactly).
+
+        Returns
+        -------
+        Estimate
+            A scalar, units of the bead weight.
+        """
         return self._jackknife(lambda s: s["sum"].sum() / s["_n"])
 
     def dip(self, center=None, shoulder=None):
@@ -110,7 +134,19 @@ class HeapBaseCharge(Observable):
         return self._jackknife(f)
 
     def plot(self, ax=None, **kwargs):
-        """Mean floor charge against the position (Fig. 13); returns the Axes."""
+        """Mean floor charge against the position (Fig. 13); returns the Axes.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw on (default: a new figure).
+        **kwargs
+            Passed to the matplotlib plotting call (``label``, ``color``, ...).
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
         ax = _axes(ax)
         x = self.x()
         p, e = self.profile()

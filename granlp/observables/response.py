@@ -52,7 +52,17 @@ class OverloadResponse(Observable):
 
     # -- geometry of the overload ----------------------------------------------
     def overload(self):
-        """``(i0, C0, dC0)``: overloaded column, background lid charge and excess."""
+        """``(i0, C0, dC0)``: overloaded column, background lid charge and excess.
+
+        Returns
+        -------
+        i0 : int
+            Column of the overloaded top bead.
+        C0 : float
+            Lid charge of the other top beads (units of the bead weight).
+        dC0 : float
+            Excess charge on bead ``i0``.
+        """
         self._require()
         g = self.geometry
         C0 = float(np.median(g.lid[g.mask[0]]))
@@ -65,14 +75,26 @@ class OverloadResponse(Observable):
         return i0, C0, dc
 
     def background(self):
-        """Charge per bead without the overload, per layer: ``(load(z) - dC0)/n(z)``."""
+        """Charge per bead without the overload, per layer: ``(load(z) - dC0)/n(z)``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (depth,)
+            Units of the bead weight.
+        """
         g = self.geometry
         _, _, dc = self.overload()
         return (g.layer_load() - dc) / g.mask.sum(axis=1)
 
     def relative_x(self):
         """Horizontal position ``x = i + z/2`` relative to the overloaded bead, wrapped
-        to ``[-W/2, W/2)`` in a cyclic slab; shape (depth, width), bead diameters."""
+        to ``[-W/2, W/2)`` in a cyclic slab; shape (depth, width), bead diameters.
+
+        Returns
+        -------
+        numpy.ndarray, shape (depth, width)
+            Bead diameters.
+        """
         g = self.geometry
         i0, _, _ = self.overload()
         x = g.x() - i0
@@ -83,17 +105,35 @@ class OverloadResponse(Observable):
 
     # -- estimates -------------------------------------------------------------
     def mean_charge(self):
-        """``<C(z, i)>``, shape (depth, width)."""
+        """``<C(z, i)>``, shape (depth, width).
+
+        Returns
+        -------
+        Estimate
+            Shape (depth, width), units of the bead weight.
+        """
         return self._jackknife(lambda s: s["sum"] / s["_n"])
 
     def excess(self):
-        """``<C(z, i)> - background(z)``: the mean excess charge field."""
+        """``<C(z, i)> - background(z)``: the mean excess charge field.
+
+        Returns
+        -------
+        Estimate
+            Shape (depth, width), units of the bead weight.
+        """
         bg = self.background()[:, None]
         return self._jackknife(lambda s: s["sum"] / s["_n"] - bg)
 
     def ray_charges(self):
         """Mean charge on the two rays, shape (depth, 2): column 0 the lower-right ray
-        ``(z, i0)``, column 1 the lower-left ray ``(z, i0 - z)`` (wrapped)."""
+        ``(z, i0)``, column 1 the lower-left ray ``(z, i0 - z)`` (wrapped).
+
+        Returns
+        -------
+        Estimate
+            Shape (depth, 2), units of the bead weight.
+        """
         self._require()
         g = self.geometry
         i0, _, _ = self.overload()
@@ -110,7 +150,13 @@ class OverloadResponse(Observable):
         return self._jackknife(f)
 
     def c_max(self):
-        """``C_max(z)``: the maximum over each layer of the mean charge (Fig. 11a)."""
+        """``C_max(z)``: the maximum over each layer of the mean charge (Fig. 11a).
+
+        Returns
+        -------
+        Estimate
+            Shape (depth,), units of the bead weight.
+        """
         return self._jackknife(lambda s: (s["sum"] / s["_n"]).max(axis=1))
 
     def default_window(self):
@@ -122,6 +168,11 @@ class OverloadResponse(Observable):
         on the material"), and the first mixing step ``z = 1 -> 2`` is a jump, not
         part of the linear decay.  Below ``z ~ W/2`` the rays of a cyclic slab of
         width ``W`` come back within a few beads of each other.
+
+        Returns
+        -------
+        (int, int)
+            First and last layer fitted.
         """
         g = self.geometry
         hi = g.depth - 1 if not g.cyclic else min(g.depth - 1, g.width // 2 - 1)
@@ -152,7 +203,23 @@ class OverloadResponse(Observable):
         return self._jackknife(f)
 
     def plot_profile(self, z, ax=None, excess=False, **kwargs):
-        """Mean charge at depth ``z`` against the horizontal position (Fig. 10b)."""
+        """Mean charge at depth ``z`` against the horizontal position (Fig. 10b).
+
+        Parameters
+        ----------
+        z : int
+            The layer.
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw on (default: a new figure).
+        excess : bool
+            Draw the excess over the background instead of the charge.
+        **kwargs
+            Passed to :meth:`matplotlib.axes.Axes.errorbar`.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
         ax = _axes(ax)
         est = self.excess() if excess else self.mean_charge()
         x = self.relative_x()[z]
@@ -163,7 +230,21 @@ class OverloadResponse(Observable):
         return ax
 
     def plot_c_max(self, ax=None, window=None, **kwargs):
-        """``C_max(z)`` with the straight-line fit giving ``kappa`` (Fig. 11a)."""
+        """``C_max(z)`` with the straight-line fit giving ``kappa`` (Fig. 11a).
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw on (default: a new figure).
+        window : (int, int), optional
+            Layers of the fit (default :meth:`default_window`).
+        **kwargs
+            Passed to :meth:`matplotlib.axes.Axes.errorbar`.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
         ax = _axes(ax)
         c, e = self.c_max()
         z = np.arange(len(c))

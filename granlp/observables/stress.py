@@ -35,11 +35,14 @@ _TERMS = ("K", "lambda", "lambda_prime")
 class ConstitutiveFit:
     """Coefficients of the eq. (14) fit, with jackknife errors.
 
-    Attributes
+    ``fit["K"]`` is the coefficient's :class:`Estimate`.
+
+    Parameters
     ----------
     coef : dict of str -> Estimate
         ``K``, ``lambda`` and (if fitted) ``lambda_prime``, dimensionless.
     terms : tuple of str
+        The terms fitted.
     n_points : int
         Beads of the region used.
     region : str
@@ -84,6 +87,13 @@ class StressField(Observable):
         self.definition = definition
 
     def config(self):
+        """Parameters that must agree for two observables to merge.
+
+        Returns
+        -------
+        dict
+            ``definition``.
+        """
         return {"definition": self.definition}
 
     def _spec(self, geometry):
@@ -96,11 +106,23 @@ class StressField(Observable):
         return {"sxx": sxx * m, "szz": szz * m, "sxz": sxz * m}
 
     def mean(self):
-        """``(<sxx>, <szz>, <sxz>)`` at each bead, as Estimates of shape (depth, width)."""
+        """``(<sxx>, <szz>, <sxz>)`` at each bead, as Estimates of shape (depth, width).
+
+        Returns
+        -------
+        tuple of Estimate
+            ``<sxx>, <szz>, <sxz>``, each of shape (depth, width), units of the bead weight.
+        """
         return tuple(self._jackknife(lambda s, k=k: s[k] / s["_n"]) for k in ("sxx", "szz", "sxz"))
 
     def layer_ratio(self):
-        """``sum_i <sxx> / sum_i <szz>`` per layer (the slab's ``K(z)``), shape (depth,)."""
+        """``sum_i <sxx> / sum_i <szz>`` per layer (the slab's ``K(z)``), shape (depth,).
+
+        Returns
+        -------
+        Estimate
+            Shape (depth,), dimensionless.
+        """
         return self._jackknife(lambda s: s["sxx"].sum(axis=1) / s["szz"].sum(axis=1))
 
     def region(self, region="interior"):
@@ -110,6 +132,15 @@ class StressField(Observable):
         neighbours (the heap's surface beads are left out); ``"bottom-half"`` or any
         depth specification of :func:`~granlp.observables.base.depth_rows`: those
         rows, intersected with ``"interior"``; or a boolean array.
+
+        Parameters
+        ----------
+        region : str, depth specification or numpy.ndarray of bool
+            See above.
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (depth, width)
         """
         self._require()
         g = self.geometry
@@ -165,7 +196,23 @@ class StressField(Observable):
         return ConstitutiveFit(coef, terms, int(sel.sum()), f"region {desc}")
 
     def plot(self, ax=None, region="interior", fit=True, **kwargs):
-        """``sxx/szz`` against ``(sxz/szz)^2`` of the mean field (Fig. 14)."""
+        """``sxx/szz`` against ``(sxz/szz)^2`` of the mean field (Fig. 14).
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw on (default: a new figure).
+        region : str, depth specification or numpy.ndarray of bool
+            Beads drawn and fitted (:meth:`region`).
+        fit : bool
+            Draw the straight-line fit of :meth:`constitutive_fit`.
+        **kwargs
+            Passed to :meth:`matplotlib.axes.Axes.plot` (``fmt`` for the marker).
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
         ax = _axes(ax)
         sel = self.region(region)
         (xx, _), (zz, _), (xz, _) = self.mean()

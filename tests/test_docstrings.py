@@ -1,0 +1,64 @@
+"""Every public function and class documents its parameters and what it returns.
+
+numpydoc's own validator (``numpydoc.validate``) over the public API: the names in
+the ``__all__`` of each module of :data:`MODULES`, and every public method and
+property of the classes among them.  The checks that matter to a reader:
+
+- GL08: there is a docstring;
+- SS01: it opens with a summary line;
+- PR01 / PR02: every parameter is documented, and no parameter that does not exist;
+- RT01: a function that returns something has a Returns section.
+
+Inherited members are checked where they are defined.
+"""
+
+import importlib
+import inspect
+
+import pytest
+
+numpydoc_validate = pytest.importorskip("numpydoc.validate")
+
+MODULES = ("granlp.observables", "granlp.compare", "granlp.plotting")
+CHECKS = {"GL08", "SS01", "PR01", "PR02", "RT01"}
+
+
+def _members(cls):
+    for name, value in vars(cls).items():
+        if name.startswith("_"):
+            continue
+        if inspect.isfunction(value) or isinstance(value, (classmethod, staticmethod, property)):
+            yield name
+
+
+def public_api():
+    """Import paths of every public function, class, method and property."""
+    seen, paths = set(), []
+    for modname in MODULES:
+        mod = importlib.import_module(modname)
+        for name in mod.__all__:
+            obj = getattr(mod, name)
+            if not (inspect.isclass(obj) or inspect.isfunction(obj)) or not obj.__module__.startswith("granlp"):
+                continue
+            if id(obj) in seen:
+                continue
+            seen.add(id(obj))
+            paths.append(f"{modname}.{name}")
+            if inspect.isclass(obj):
+                paths += [f"{modname}.{name}.{m}" for m in _members(obj)]
+    return paths
+
+
+API = public_api()
+
+
+@pytest.mark.parametrize("path", API)
+def test_numpydoc(path):
+    result = numpydoc_validate.validate(path)
+    errors = [f"{code}: {msg}" for code, msg in result["errors"] if code in CHECKS]
+    assert not errors, f"{path}: " + "; ".join(errors)
+
+
+def test_the_api_is_covered():
+    assert "granlp.observables.ChargeDistribution.sigma_f" in API and "granlp.compare.compare" in API
+    assert len(API) > 80
