@@ -112,7 +112,7 @@ import scipy.sparse as sp
 from ..equations import p_interval_k, p_interval_lin, vertex_base, vertex_split
 from ..errors import BuilderStalledError, InvalidParameterError, SolverError
 from ..lp.formulation import Formulation
-from ..lp.highs import new_highs
+from ..lp.backends.highs import new_highs
 from ._tvpi import general_window_kernel
 from ._propagate import CERT_EFFORT_FIELDS, DEAD_END, EFFORT_FIELDS, NEED_LP, OK, certify_kernel, window_kernel
 from .base import Sampler
@@ -695,7 +695,7 @@ class ExactSampler(Sampler):
         (proves ``ok``); window LPs of 2 and 6 layers (HiGHS simplex; infeasible
         proves the contrary); a completion whose first layers use the exact
         two-layer window (proves ``ok``); the whole remaining network by
-        :class:`~granlp.lp.formulation.LinearProgram` with Clarabel (its answer
+        :class:`~granlp.lp.LinearProgram` with Clarabel (its answer
         verified: a network through the shared checker, or a Farkas certificate).
         """
         D = self.problem.shape[0]
@@ -726,7 +726,7 @@ class ExactSampler(Sampler):
                 if done is not None:
                     eff["witnesses"] += 1
                     return True, float(done[4][zt, bead])
-        from ..lp.formulation import LinearProgram
+        from ..lp.program import LinearProgram
 
         t0 = time.perf_counter()
         fixed = np.zeros(self.problem.shape, dtype=bool)

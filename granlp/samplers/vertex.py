@@ -67,7 +67,7 @@ class VertexSampler(Sampler):
 
     def __init__(self, problem, backend="clarabel", objective="p", method=None, time_limit=None):
         super().__init__(problem)
-        from ..lp.formulation import BACKENDS
+        from ..lp.backends import BACKENDS
 
         if backend not in BACKENDS:
             raise InvalidParameterError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
@@ -83,7 +83,7 @@ class VertexSampler(Sampler):
     def lp(self):
         """The :class:`~granlp.lp.LinearProgram` (assembled on first use, then reused)."""
         if self._lp is None:
-            from ..lp.formulation import LinearProgram
+            from ..lp.program import LinearProgram
 
             self._lp = LinearProgram(self.problem, backend=self.backend, method=self.method,
                                      time_limit=self.time_limit)
@@ -109,7 +109,7 @@ class VertexSampler(Sampler):
     def _fallback_lp(self):
         """HiGHS program of the same problem (interior point + crossover: an exact vertex)."""
         if getattr(self, "_lp_fallback", None) is None:
-            from ..lp.formulation import LinearProgram
+            from ..lp.program import LinearProgram
 
             self._lp_fallback = LinearProgram(self.problem, backend="highs", time_limit=self.time_limit)
         return self._lp_fallback
