@@ -1,7 +1,7 @@
 """granlp: static force networks of a 2D granular piling with Coulomb friction.
 
 Reproduces and extends Eloy and Clement, J. Phys. I France 7 (1997) 1541.  See
-README.md and MODEL.md for conventions.
+README.md and docs/file-format.md for conventions.
 """
 
 from ._version import __version__

@@ -326,7 +326,7 @@ def _vector_residuals(f, trig, law):
     q1, q2, s1, s2, Q1, Q2, S1, S2 = f
     su1, cu1, su2, cu2, sn1, c1, sn2, c2 = trig
     lo1, hi1, lo2, hi2, w = law
-    # normal and tangential components (MODEL.md), compression positive
+    # normal and tangential components (docs/file-format.md), compression positive
     n1 = q1 * sn1 + s1 * c1
     t1 = -q1 * c1 + s1 * sn1
     n2 = q2 * sn2 - s2 * c2
@@ -484,7 +484,7 @@ def _check_kernel(forces, lattice, params, scalar):
                                     first_ghost = (k, z, i)
                                 n_ghost += 1
                         continue
-                    # what the bead receives (MODEL.md): q1, s1 of its upper-left
+                    # what the bead receives (docs/file-format.md): q1, s1 of its upper-left
                     # neighbour, q2, s2 of its upper-right; the lid gives C0/2 to each
                     # upper contact of the top layer, a missing neighbour nothing
                     u = ul[z, i]

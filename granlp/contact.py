@@ -1,7 +1,7 @@
 """The Coulomb contact law with the friction bias of the paper's eq. (12).
 
 A lower contact of a bead carries a normal force ``n`` (compression positive) and a
-tangential force ``t`` (conventions of MODEL.md).  The law is
+tangential force ``t`` (conventions of docs/file-format.md).  The law is
 
     n >= 0   and   mu_lo * n <= t <= mu_hi * n,
 

@@ -1,6 +1,6 @@
 """The vertex equations: the one place where the physics of a bead is written.
 
-Conventions (MODEL.md).  Contact angle ``theta = 60 deg``, ``t = tan(theta)`` on the
+Conventions (docs/file-format.md).  Contact angle ``theta = 60 deg``, ``t = tan(theta)`` on the
 regular lattice; with geometric disorder (``docs/disorder.md``) every contact has its
 own angle, and the per-bead functions below take the angles of the bead's four
 contacts (the regular lattice is the case where all four are ``pi/3``: every formula
@@ -76,7 +76,7 @@ def g(m, t=TAN):
     """``g(m) = (1 + m t) / (t - m)``, increasing in ``m`` for ``m < t``.
 
     A contact-1 force with ``t1 = m n1`` has ``s1 = g(m) q1``; a contact-2 force with
-    ``t2 = m n2`` has ``s2 = -g(-m) q2`` (MODEL.md, "Contact laws").  ``t`` is the
+    ``t2 = m n2`` has ``s2 = -g(-m) q2`` (docs/file-format.md, "Contact laws").  ``t`` is the
     tangent of that contact's angle (``sqrt 3`` on the regular lattice); works
     elementwise on arrays.
     """
@@ -492,7 +492,7 @@ def _sincos(theta):
 
 
 def normal_tangential(q1, q2, s1, s2, theta1=None, theta2=None):
-    """Normal and tangential components of the two lower contacts (MODEL.md).
+    """Normal and tangential components of the two lower contacts (docs/file-format.md).
 
     ``n1 = q1 sin1 + s1 cos1``, ``t1 = -q1 cos1 + s1 sin1`` (contact 1, lower-right);
     ``n2 = q2 sin2 - s2 cos2``, ``t2 = q2 cos2 + s2 sin2`` (contact 2, lower-left),
@@ -603,12 +603,12 @@ def contact_stress(Q1, Q2, S1, S2, theta_u1=None, theta_u2=None):
         sxz = (Q1 cos1 - Q2 cos2 + S1 sin1 + S2 sin2) / 2
 
     with ``(Q1, S1)`` from the upper-left neighbour (its contact at angle ``theta_u1``
-    to the horizontal) and ``(Q2, S2)`` from the upper-right one (MODEL.md).  It needs
+    to the horizontal) and ``(Q2, S2)`` from the upper-right one (docs/file-format.md).  It needs
     no tangential sign convention and takes per-contact angles (geometric disorder).
 
     Relation to eq. (15) (:func:`stress`), measured and tested
     (``tests/test_observables.py``): without friction the two are equal; with
-    friction, eq. (15) evaluated with MODEL.md's tangential components equals this
+    friction, eq. (15) evaluated with docs/file-format.md's tangential components equals this
     stress with ``T1, T2`` replaced by ``-T1, -T2``, and its ``sxz`` lacks the term
     ``(T1 + T2)/4`` (at 60 degrees).
 

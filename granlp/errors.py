@@ -37,7 +37,7 @@ class NetworkViolationError(GranlpError):
 
 
 class NetworkFileError(GranlpError):
-    """A network file is unreadable, truncated or does not follow MODEL.md."""
+    """A network file is unreadable, truncated or does not follow docs/file-format.md."""
 
 
 class BuilderStalledError(GranlpError):

@@ -1,4 +1,4 @@
-"""Geometries of the piling: the cyclic slab and the 30 degree heap (MODEL.md indices).
+"""Geometries of the piling: the cyclic slab and the 30 degree heap (docs/file-format.md indices).
 
 Layer ``z = 0`` is the top and ``z`` grows downward; bead ``(z, i)`` sits at
 ``x = i + z/2`` (a sheared index).  Its upper-left neighbour is ``(z-1, i)``, its
@@ -382,7 +382,7 @@ def heap(base, weight=1.0, lid=0.0, disorder=0.0, disorder_seed=None):
     each row above is 3 beads shorter, centred, so that each edge recedes by 1.5 bead
     diameters per row of height ``sin 60``: the slope is ``atan(sin60 / 1.5) = 30
     deg``.  Rows continue while they have at least one bead, so
-    ``depth = (base - 1) // 3 + 1``.  In MODEL.md indices, row ``z`` holds
+    ``depth = (base - 1) // 3 + 1``.  In docs/file-format.md indices, row ``z`` holds
     ``n_z = base - 3 (depth-1-z)`` beads at columns ``2 (depth-1-z) ... 2 (depth-1-z)
     + n_z - 1`` of a grid of ``width = base`` columns (not cyclic).  For
     ``base = 7``::

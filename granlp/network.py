@@ -2,7 +2,7 @@
 
 A :class:`Networks` holds one or many networks of the same :class:`~granlp.Problem`
 as arrays of shape ``(n_networks, depth, width)``.  Conventions are those of
-MODEL.md and :mod:`granlp.equations`.
+docs/file-format.md and :mod:`granlp.equations`.
 """
 
 import collections
@@ -29,8 +29,8 @@ from .errors import InvalidParameterError, NetworkFileError
 from .geometry import Geometry
 from .problem import Problem
 
-__all__ = ["Networks", "Stress", "incoming", "cascade", "load", "iter_load", "FORCE_KEYS", "MODELS", "MAX_LOAD_BYTES",
-           "MAX_MEMBERS", "MAX_TEXT_CHARS", "MAX_EFFORT_COLUMNS", "STREAM_BYTES"]
+__all__ = ["Networks", "Stress", "incoming", "cascade", "load", "iter_load", "FORCE_KEYS", "MODELS", "FILE_FORMAT",
+           "MAX_LOAD_BYTES", "MAX_MEMBERS", "MAX_TEXT_CHARS", "MAX_EFFORT_COLUMNS", "STREAM_BYTES"]
 
 #: The per-bead unknowns, in the order used everywhere.
 FORCE_KEYS = ("q1", "q2", "s1", "s2")
@@ -39,9 +39,13 @@ FORCE_KEYS = ("q1", "q2", "s1", "s2")
 #: contact law) or ``"scalar"`` (the q-model: vertical charges only, ``s = 0``).
 MODELS = ("vector", "scalar")
 
+#: Version of the network file layout (docs/file-format.md); a file without the
+#: ``format`` field is format 1.
+FILE_FORMAT = 1
+
 
 def incoming(geometry, q1, q2, s1, s2):
-    """What each bead receives from above: ``Q1, Q2, S1, S2`` (MODEL.md).
+    """What each bead receives from above: ``Q1, Q2, S1, S2`` (docs/file-format.md).
 
     ``Q1, S1`` are ``q1, s1`` of the upper-left neighbour ``(z-1, i)``, ``Q2, S2``
     are ``q2, s2`` of the upper-right ``(z-1, i+1)``; the top layer receives the lid,
@@ -373,7 +377,7 @@ class Networks:
         Parameters
         ----------
         definition : {"eq15", "contact"}
-            ``"eq15"`` (default): the paper's eq. (15) with MODEL.md's ``N, T``
+            ``"eq15"`` (default): the paper's eq. (15) with docs/file-format.md's ``N, T``
             (:func:`granlp.equations.stress`; the 60 degree formula); ``"contact"``:
             the contact (Love-Weber) stress of the two received forces with each
             contact's own angle (:func:`granlp.equations.contact_stress`), which
@@ -389,7 +393,7 @@ class Networks:
 
     # -- files -------------------------------------------------------------
     def to_dict(self):
-        """The ``.npz`` content of MODEL.md as a dict of arrays."""
+        """The ``.npz`` content of docs/file-format.md as a dict of arrays."""
         g = self.geometry
         d = {k: getattr(self, k) for k in FORCE_KEYS}
         d.update(
@@ -399,6 +403,7 @@ class Networks:
             model=np.str_(self.model),
             seed=np.str_(json.dumps(self.seed)),
             version=np.str_(__version__),
+            format=np.int64(FILE_FORMAT),
             params=np.str_(json.dumps(g.params, default=str)),
             info=np.str_(json.dumps(self.info, default=str)),
         )
@@ -407,7 +412,7 @@ class Networks:
         return d
 
     def save(self, path):
-        """Write the networks to a ``.npz`` file (MODEL.md format, compressed).
+        """Write the networks to a ``.npz`` file (docs/file-format.md format, compressed).
 
         The file is written atomically (:func:`granlp._atomic.atomic_write`): to a
         unique temporary in the same directory, fsync-ed and renamed, so that ``path``
@@ -456,7 +461,7 @@ def _same_problem(a, b):
 
 # -- reading network files: headers first, bounded, streamed ----------------------
 
-#: The reader's bounds (docs/file-format.md, "What a reader refuses").
+#: The reader's bounds (docs/file-format.md, "What a reader must refuse").
 #: Largest total size, in bytes, of the decompressed arrays :func:`load` holds in
 #: memory at once (2 GiB; ``load(path, max_bytes=...)`` raises or lowers it).
 MAX_LOAD_BYTES = 2 * 1024 ** 3
@@ -658,6 +663,14 @@ class _Layout:
         for k in ("mu", "bias", "weight"):
             if mm[k].shape != () or mm[k].dtype.kind not in "fiu":
                 raise r.error(f"{k} must be a real number (a 0-d float array), got {mm[k].describe()}")
+        if "format" in r:
+            m = mm["format"]
+            if m.shape != () or m.dtype.kind not in "iu":
+                raise r.error(f"format must be an integer (a 0-d int array), got {m.describe()}")
+            fmt = int(r.read("format"))
+            if fmt != FILE_FORMAT:
+                raise r.error(f"network file format {fmt}; this granlp reads format {FILE_FORMAT} "
+                              "(docs/file-format.md)" + (": written by a newer granlp?" if fmt > FILE_FORMAT else ""))
         if "cyclic" in r and (mm["cyclic"].shape != () or mm["cyclic"].dtype.kind != "b"):
             raise r.error(f"cyclic must be a single bool (a 0-d bool array), got {mm['cyclic'].describe()}")
         for k in _TEXT + ("seed",):

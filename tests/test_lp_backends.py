@@ -42,7 +42,7 @@ def test_mu_zero_is_a_single_point(backend):
         for q in ("p", "charge", "q1", "s2"):
             lo, hi = lp.bead_range(z, i, q)
             assert hi - lo == pytest.approx(0.0, abs=1e-7 * (z + 1))
-    # frictionless: s1 = q1 / t (MODEL.md), the unique network
+    # frictionless: s1 = q1 / t (docs/file-format.md), the unique network
     lp.set_objective(np.zeros(lp.formulation.n_vars))
     r = lp.solve()
     n = r.network

@@ -1,4 +1,4 @@
-"""The .npz network file of MODEL.md: round trip, independent reader, corrupted files."""
+"""The .npz network file of docs/file-format.md: round trip, independent reader, corrupted files."""
 
 import math
 
@@ -10,7 +10,7 @@ from granlp.cli import main
 
 
 def independent_check(path):
-    """A reader that knows only MODEL.md: rebuild what each bead receives and test
+    """A reader that knows only docs/file-format.md: rebuild what each bead receives and test
     eq. (1) and the contact law, with no granlp code."""
     d = np.load(path, allow_pickle=False)
     q1, q2, s1, s2 = (np.atleast_3d(d[k]) if d[k].ndim == 3 else d[k][None] for k in ("q1", "q2", "s1", "s2"))

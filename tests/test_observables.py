@@ -45,7 +45,7 @@ def qmodel_networks(n, width, depth, seed):
         u = rng.random((n, width))
         q1[:, z] = u * C
         q2[:, z] = C - q1[:, z]
-        # bead (z+1, i) receives q1 of (z, i) and q2 of (z, i+1) (MODEL.md)
+        # bead (z+1, i) receives q1 of (z, i) and q2 of (z, i+1) (docs/file-format.md)
         C = q1[:, z] + np.roll(q2[:, z], -1, axis=1)
     problem = Problem.create(slab(width, depth, lid=lid, weight=0.0), 0.0)
     zero = np.zeros_like(q1)
@@ -205,12 +205,12 @@ def test_beta_identities_on_builder_networks(bias):
     ok = np.abs(Q1 - Q2) > 1e-6 * tot
     assert ok.sum() > 1000
     b = nets.beta
-    # eq. (11) in MODEL.md conventions
+    # eq. (11) in docs/file-format.md conventions
     assert np.allclose(b[ok], beta_eq11(nets)[ok], rtol=1e-8, atol=1e-8)
     with np.errstate(divide="ignore", invalid="ignore"):
         eq11 = -1 + 2 * TAN * (S1 + S2) / (Q1 - Q2)
     assert np.allclose(b[ok], eq11[ok], rtol=1e-8, atol=1e-8)
-    # q~1 = 1/2 - beta/2 (Q2 - Q1)/C (MODEL.md's corrected sign) ...
+    # q~1 = 1/2 - beta/2 (Q2 - Q1)/C (docs/file-format.md's corrected sign) ...
     r1, _ = nets.redistribution()
     assert np.allclose(r1[ok], (0.5 - 0.5 * b * (Q2 - Q1) / C)[ok], rtol=1e-9, atol=1e-9)
     # ... and the paper's printed sign is wrong on these networks
@@ -323,7 +323,7 @@ def test_stress_frictionless_slab_has_K_one_third():
 def test_contact_stress_against_eq15():
     """The contact (Love-Weber) stress of the received forces and eq. (15).
 
-    Without friction they coincide; with friction eq. (15) in MODEL.md's tangential
+    Without friction they coincide; with friction eq. (15) in docs/file-format.md's tangential
     convention is the contact stress with T -> -T, and its sxz lacks (T1 + T2)/4.
     """
     from granlp.equations import contact_stress, stress

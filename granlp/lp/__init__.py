@@ -1,4 +1,4 @@
-"""The whole force network of a piling as one sparse LP (MODEL.md, "The whole network as a polytope").
+"""The whole force network of a piling as one sparse LP (docs/file-format.md, "The whole network as a polytope").
 
 Laid out like scipy's ``linprog``:
 

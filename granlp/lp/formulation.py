@@ -3,7 +3,7 @@
 Variables
 ---------
 Four per existing bead, in the order of :data:`granlp.network.FORCE_KEYS`:
-``(q1, q2, s1, s2)`` (MODEL.md: vertical components positive downward, horizontal
+``(q1, q2, s1, s2)`` (docs/file-format.md: vertical components positive downward, horizontal
 components positive towards +x, units of the bead weight).  Bead ``k`` is the
 ``k``-th ``True`` entry of ``geometry.mask`` in row-major order (layer ``z`` from the
 top, then column ``i``); its variables are columns ``4 k + j``.

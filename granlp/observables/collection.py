@@ -2,9 +2,9 @@
 
 ``beta = (q2 - q1)/(Q2 - Q1)`` for a bead receiving ``Q1`` (upper-left) and ``Q2``
 (upper-right) and passing ``q1`` (lower-right) and ``q2`` (lower-left) down
-(MODEL.md).  In these conventions it equals eq. (11),
+(docs/file-format.md).  In these conventions it equals eq. (11),
 ``beta = -1 + 2 t Sigma/(Q1 - Q2)`` with ``Sigma = S1 + S2`` and ``t = tan 60``, and
-the redistribution fraction is ``q~1 = 1/2 - beta/2 (Q2 - Q1)/C`` (MODEL.md corrects
+the redistribution fraction is ``q~1 = 1/2 - beta/2 (Q2 - Q1)/C`` (docs/file-format.md corrects
 the sign printed in the paper).  A frictionless bead has ``beta = 1``: each diagonal
 carries its charge straight through.  ``beta > 1`` is a collection, ``0 < beta < 1`` a
 redistribution, ``beta < 0`` an anti-collection (Fig. 6).

@@ -1,6 +1,6 @@
 """Contact status: how often the contact law is saturated (Coulomb limit or opening).
 
-For each lower contact of each bead (MODEL.md: contact 1 lower-right, 2 lower-left)
+For each lower contact of each bead (docs/file-format.md: contact 1 lower-right, 2 lower-left)
 the law reads ``n >= 0`` and ``mu_lo n <= t <= mu_hi n`` (eqs. 6-8, 12).  A contact is
 *at the Coulomb limit* when ``t`` is within ``rtol * n`` of ``mu_lo n`` or ``mu_hi n``
 (sliding is incipient), *open* when ``n <= rtol * C`` (it carries nothing).  The

@@ -9,7 +9,7 @@
   ``q~1 = q1/C``, ``q~2 = q2/C`` (Fig. 5);
 - :func:`mean_field_pdf`: the q-model mean field ``P_MF(f) = 4 f exp(-2 f)``, eq. (9).
 
-Conventions: ``C = q1 + q2`` is the charge a bead passes down (eq. 2, MODEL.md);
+Conventions: ``C = q1 + q2`` is the charge a bead passes down (eq. 2, docs/file-format.md);
 ``<C(z)>`` is the mean over the beads of layer ``z`` of the same network
 (:attr:`granlp.Networks.f`).  In a slab under a uniform lid the layer total is
 exact (lid plus weight above), so this is also the ensemble mean.  Charges are in

@@ -3,7 +3,7 @@
 The heap is :func:`granlp.heap` (bottom row of ``base`` beads on the floor, each row
 above 3 beads shorter).  The charge a bottom bead passes to the floor is
 ``C = q1 + q2`` (units of the bead weight); its position is ``x = i + z/2``
-(MODEL.md), measured here from the centre of the bottom row.  The total over the
+(docs/file-format.md), measured here from the centre of the bottom row.  The total over the
 bottom row is exactly the weight of the heap (plus any lid).
 
 Whether the mean profile shows a dip at the centre, and how it compares with the

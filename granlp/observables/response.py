@@ -5,7 +5,7 @@ bead except bead ``i0``, which bears ``C0 + dC0`` (``granlp.slab(..., lid=C0,
 overload=(i0, dC0), weight=0)``).  The mean charge field ``<C(z, i)>`` over the
 ensemble shows the excess propagating along the two 60 degree "light rays" from the
 overloaded bead: the lower-right ray is the beads ``(z, i0)``, the lower-left ray the
-beads ``(z, i0 - z)`` (MODEL.md indices; ``x = i + z/2``).  Without friction each ray
+beads ``(z, i0 - z)`` (docs/file-format.md indices; ``x = i + z/2``).  Without friction each ray
 carries exactly ``dC0/2`` without loss.
 
 The loss: ``C_max(z)``, the maximum over a layer of the mean charge, decays

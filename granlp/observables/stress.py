@@ -1,7 +1,7 @@
 """Mean stress field (eq. 15) and the constitutive relation of eq. (14) (section 7, Fig. 14).
 
 At each bead the stress is computed from the normal and tangential forces it
-receives from above, ``N1, T1, N2, T2`` (MODEL.md, :func:`granlp.equations.stress`)::
+receives from above, ``N1, T1, N2, T2`` (docs/file-format.md, :func:`granlp.equations.stress`)::
 
     sxx = (N1 + N2)/4 - sqrt(3)/4 (T1 - T2)
     szz = 3/4 (N1 + N2) + sqrt(3)/4 (T1 - T2)
@@ -10,7 +10,7 @@ receives from above, ``N1, T1, N2, T2`` (MODEL.md, :func:`granlp.equations.stres
 (compression positive, units of the bead weight per bead area as in the paper);
 ``StressField(definition="contact")`` uses the contact (Love-Weber) stress of the
 same two forces instead (:func:`granlp.equations.contact_stress`): equal without
-friction, of opposite tangential sign with it (MODEL.md's ``T`` against eq. 15's).  The
+friction, of opposite tangential sign with it (docs/file-format.md's ``T`` against eq. 15's).  The
 ensemble mean ``<s_ij>(z, i)`` is accumulated at every bead; the constitutive relation
 is tested, as in Fig. 14, on ``sxx/szz`` against ``(sxz/szz)^2`` of the mean field,
 one point per bead of a stated region.
@@ -70,7 +70,7 @@ class StressField(Observable):
     ----------
     groups : int
     definition : {"eq15", "contact"}
-        ``"eq15"`` (default): eq. (15) as printed, with MODEL.md's ``N, T``;
+        ``"eq15"`` (default): eq. (15) as printed, with docs/file-format.md's ``N, T``;
         ``"contact"``: the contact (Love-Weber) stress of the received forces
         (:func:`granlp.equations.contact_stress`, per-contact angles), equal to eq.
         (15) without friction, of opposite tangential sign with it.

@@ -1,7 +1,7 @@
 """Numba kernels of the uniform sampler: hit-and-run in the ``p`` coordinates.
 
 The exact networks of a problem are parametrised by the free parameter ``p`` of
-every bead (MODEL.md): given ``p``, the layer recursion of eq. (5) in its
+every bead (docs/file-format.md): given ``p``, the layer recursion of eq. (5) in its
 per-contact-angle form (:func:`granlp.equations.vertex_base`: ``q1 = v1 + kappa p``,
 ``q2 = v2 - kappa p``, and :func:`granlp.equations.vertex_split`) fixes every
 ``q1, q2, s1, s2``, and the map ``p -> (q, s)`` is affine, with or without

@@ -1,7 +1,7 @@
 """Compiled kernels of the exact sequential sampler (:mod:`granlp.samplers.exact`).
 
 The one-layer window (``K = 1``) is solved *exactly*, by the structure of the
-equations (MODEL.md, paper eqs. 4-8):
+equations (docs/file-format.md, paper eqs. 4-8):
 
 * given layer ``z - 1`` complete, every bead ``(z, j)`` of layer ``z`` has its
   ``Q1, Q2, Sigma`` and hence ``q1, q2`` fixed (eq. 5), and its ``p_j`` lies in the box

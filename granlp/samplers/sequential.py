@@ -127,7 +127,7 @@ def build_kernel(mask, cyclic, ul, ur, lr, ll, lid, w, slopes, vcoef, start, dir
                 i = W - 1
             if not pending[z, i]:
                 continue
-            # what the bead receives (MODEL.md): upper-left gives q1, s1; upper-right q2, s2
+            # what the bead receives (docs/file-format.md): upper-left gives q1, s1; upper-right q2, s2
             if z == 0:
                 Q1 = Q2 = 0.5 * lid[i]
                 S1 = S2 = 0.0

@@ -1,7 +1,7 @@
 """Uniform (flat-measure) sampling of the polytope of exact networks: hit-and-run in ``p``.
 
 The exact networks of a problem form a polytope whose natural coordinates are the
-free parameters ``p`` of the beads (MODEL.md: one ``p`` per bead, every force an
+free parameters ``p`` of the beads (docs/file-format.md: one ``p`` per bead, every force an
 affine function of all ``p``).  The flat measure on it (the force-network-ensemble
 measure of Snoeijer, Tighe and van Eerd) is uniform in ``p`` (any affine image of it,
 e.g. in ``(q, s)`` on the polytope's affine hull, is uniform too).  This sampler runs
@@ -189,7 +189,7 @@ def frictionless_p(geometry):
 
     On the regular lattice each diagonal carries its charge straight down:
     ``q1 = Q1 + w/2``, ``q2 = Q2 + w/2``, ``s1 = q1/t``, ``s2 = -q2/t``, hence
-    ``p = s1 - s2 = C / t`` with ``C = q1 + q2`` (MODEL.md; inside every cone), in
+    ``p = s1 - s2 = C / t`` with ``C = q1 + q2`` (docs/file-format.md; inside every cone), in
     closed form.  With per-contact angles (geometric disorder) the frictionless
     network is still unique but mixes the charges (``docs/disorder.md``); it is
     computed layer by layer (:func:`granlp.samplers._hitrun.frictionless_kernel`:
@@ -225,7 +225,7 @@ def halfspaces(problem):
     """The polytope of exact networks as ``A p <= b`` in the ``p`` coordinates (dense).
 
     For small problems only (comparisons with general polytope samplers, tests):
-    ``A`` has ``6 N`` rows (per bead, both cones and ``q >= 0``, MODEL.md) and ``N``
+    ``A`` has ``6 N`` rows (per bead, both cones and ``q >= 0``, docs/file-format.md) and ``N``
     columns, the beads in row-major order of the mask.  Built from ``N + 1`` passes of
     the layer recursion (the map ``p -> (q, s)`` is affine).
 
