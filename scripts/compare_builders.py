@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Faithful builder against the exact sequential sampler, side by side (issue 4).
+"""Faithful builder against the exact sequential sampler, side by side.
 
 For each friction coefficient, the same geometry (default a 15 x 200 cyclic slab,
 free surface, unit weight) is sampled by

@@ -1,4 +1,4 @@
-"""Cross-checks of the whole-network LP against the rest of granlp (issue 3, item 4).
+"""Cross-checks of the whole-network LP against the rest of granlp.
 
 Prints one table row per check and exits 1 if any fails:
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Geometric disorder study (issue 7): does a slightly disordered piling change the picture?
+"""Geometric disorder study: does a slightly disordered piling change the picture?
 
 For each disorder amplitude ``d`` (contact angles uniform in ``[60-d, 60+d]``
 degrees, drawn once per piling) and friction ``mu``, the faithful sequential builder
