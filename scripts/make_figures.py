@@ -1,11 +1,13 @@
 #!/usr/bin/env python
 """Regenerate the paper's figures as PNG and PDF.
 
-    python scripts/make_figures.py --quick            # every figure, small ensembles (~1 min each)
+    python scripts/make_figures.py --quick            # every figure, small ensembles (105 s of CPU in all, 2026-12-16)
     python scripts/make_figures.py --paper --fig 4 7  # the paper's ensemble sizes
     python scripts/make_figures.py --out figures/
 
-Each figure's data summary is written beside it as JSON.
+Each figure's data summary is written beside it as JSON; each file is written
+atomically (complete or absent).  The wall and CPU time of each figure and of the
+whole run are printed.
 """
 
 import argparse
@@ -17,6 +19,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 
+from granlp._atomic import atomic_savefig, atomic_write_text  # noqa: E402
 from granlp.figures import FIGURES, set_run_options  # noqa: E402
 
 
@@ -37,8 +40,10 @@ def _summary(data):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     g = ap.add_mutually_exclusive_group()
-    g.add_argument("--quick", dest="size", action="store_const", const="quick", default="quick")
-    g.add_argument("--paper", dest="size", action="store_const", const="paper")
+    g.add_argument("--quick", dest="size", action="store_const", const="quick", default="quick",
+                   help="small ensembles (default)")
+    g.add_argument("--paper", dest="size", action="store_const", const="paper",
+                   help="the paper's ensemble sizes (hours; use --checkpoint-dir)")
     ap.add_argument("--fig", type=int, nargs="+", default=sorted(FIGURES), help=f"figures to make (default all: {sorted(FIGURES)})")
     ap.add_argument("--out", default="figures", help="output folder (default figures/)")
     ap.add_argument("--seed", type=int, default=None, help="seed (default: each figure's own fixed seed)")
@@ -51,15 +56,19 @@ def main():
     for n in args.fig:
         if n not in FIGURES:
             ap.error(f"no figure {n}; available: {sorted(FIGURES)}")
-        t0 = time.perf_counter()
+    T0, C0 = time.perf_counter(), time.process_time()
+    for n in args.fig:
+        t0, c0 = time.perf_counter(), time.process_time()
         kw = {} if args.seed is None else {"seed": args.seed}
         fig, data = FIGURES[n](size=args.size, **kw)
         base = os.path.join(args.out, f"fig{n:02d}_{args.size}")
-        fig.savefig(base + ".png", dpi=130)
-        fig.savefig(base + ".pdf")
-        with open(base + ".json", "w") as fh:
-            json.dump(_summary(data), fh, indent=1, default=str)
-        print(f"fig {n}: {base}.png/.pdf ({time.perf_counter() - t0:.1f} s)", flush=True)
+        atomic_savefig(fig, base + ".png", dpi=130)
+        atomic_savefig(fig, base + ".pdf")
+        atomic_write_text(base + ".json", json.dumps(_summary(data), indent=1, default=str))
+        print(f"fig {n}: {base}.png/.pdf ({time.perf_counter() - t0:.1f} s wall, "
+              f"{time.process_time() - c0:.1f} s CPU)", flush=True)
+    print(f"{len(args.fig)} figures in {time.perf_counter() - T0:.1f} s wall, {time.process_time() - C0:.1f} s CPU "
+          f"(worker processes not counted)", flush=True)
 
 
 if __name__ == "__main__":
