@@ -93,8 +93,12 @@ def test_envelope_legend_names_every_line(slab_networks):
     ax = plot_envelope(env, ensemble=slab_networks)
     labels = ax.get_legend().get_texts()
     named = {t.get_text() for t in labels}
-    assert any("single network" in t for t in named) and "exact min and max of C (LP)" in named
+    assert any("single network" in t for t in named) and "exact min to max of C over all networks (LP)" in named
     assert "ensemble median" in named
+    # every line drawn is named, or looks like one that is (the other single networks)
+    named_colours = {ln.get_color() for ln in ax.lines if not ln.get_label().startswith("_")}
+    assert all(ln.get_color() in named_colours for ln in ax.lines)
+    assert all(not c.get_label().startswith("_") for c in ax.collections)
     plt.close(ax.figure)
 
 

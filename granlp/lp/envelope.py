@@ -152,17 +152,15 @@ def plot_envelope(env, ensemble=None, ax=None, label=None):
     Returns
     -------
     matplotlib.axes.Axes
-        Every line drawn has a legend entry (the envelope's two edges share one).
+        Every line and band drawn has a legend entry.
     """
     import matplotlib.pyplot as plt
 
     if ax is None:
         _, ax = plt.subplots(figsize=(8, 4))
-    ax.fill_between(env.x, env.cmin / env.mean_charge, env.cmax / env.mean_charge, color="0.85",
-                    label="exact envelope (LP)", step="mid")
-    ax.plot(env.x, env.cmax / env.mean_charge, color="0.4", lw=0.8, drawstyle="steps-mid",
-            label="exact min and max of C (LP)")
-    ax.plot(env.x, env.cmin / env.mean_charge, color="0.4", lw=0.8, drawstyle="steps-mid")
+    ax.fill_between(env.x, env.cmin / env.mean_charge, env.cmax / env.mean_charge, facecolor="0.88",
+                    edgecolor="0.4", linewidth=0.8, step="mid",
+                    label="exact min to max of C over all networks (LP)")
     if ensemble is not None:
         C = ensemble.charge[:, env.z, env.columns] / env.mean_charge
         lo, med, hi = np.percentile(C, [5, 50, 95], axis=0)
@@ -175,7 +173,7 @@ def plot_envelope(env, ensemble=None, ax=None, label=None):
                     label=f"{shown} single network{'s' if shown > 1 else ''}" if k == 0 else None)
     ax.set_xlabel("x (bead diameters)")
     ax.set_ylabel(f"C / <C>  (row z = {env.z})")
-    ax.legend(loc="upper right", fontsize=8)
+    ax.legend(loc="best", fontsize=8)
     if label:
         ax.set_title(label)
     return ax
