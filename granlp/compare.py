@@ -371,11 +371,8 @@ def _provenance_items(prov):
     """``(label, text)`` pairs of the provenance, in the report's order."""
     items = [("granlp", str(prov.get("granlp", "?"))),
              ("command", str(prov.get("command", "?"))),
-             ("root seed", f"{prov.get('seed')} (sampler k draws from SeedSequence(seed).spawn(n)[k])")]
-    for r in prov.get("samplers", []):
-        items.append((f"{r['sampler']}",
-                      f"{r['networks']} networks, {r['wall_seconds']:.1f} s wall, {r['cpu_seconds']:.1f} s CPU; "
-                      f"seed {r['seed']}; options: {_options_text(r['options'])}"))
+             ("root seed", f"{prov.get('seed')} (sampler k draws from SeedSequence(seed).spawn(n)[k]; "
+                           "each sampler's seed, options and times in the table below)")]
     items += [("total time", f"{prov.get('wall_seconds', float('nan')):.1f} s wall, "
                              f"{prov.get('cpu_seconds', float('nan')):.1f} s CPU"),
               ("date", str(prov.get("date", "?"))),
@@ -393,6 +390,12 @@ def _report_blocks(result):
                ("img", "pf.png", "P(f) of each sampler, bottom half, log scale, with the mean field 4 f exp(-2f)"),
                ("img", "beta.png", "<beta>(f) of each sampler, bottom half")]
     blocks += [("h2", "How this report was made"), ("dl", _provenance_items(result.provenance))]
+    runs = result.provenance.get("samplers", [])
+    if runs:
+        head = ("sampler", "networks", "wall s", "CPU s", "seed", "options")
+        rows = [[r["sampler"], str(r["networks"]), f"{r['wall_seconds']:.1f}", f"{r['cpu_seconds']:.1f}",
+                 r["seed"], _options_text(r["options"])] for r in runs]
+        blocks.append(("table", head, rows, "provenance"))
     return blocks
 
 
@@ -413,7 +416,7 @@ def _markdown(blocks):
         elif kind == "table":
             head, rows = b[1], b[2]
             lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-            lines += ["| " + " | ".join(r) + " |" for r in rows]
+            lines += ["| " + " | ".join(c.replace("|", "\\|") for c in r) + " |" for r in rows]
             out.append("\n".join(lines))
         elif kind == "img":
             out.append(f"![{b[2]}]({b[1]})")
@@ -423,7 +426,8 @@ def _markdown(blocks):
 _CSS = ("body{font-family:sans-serif;max-width:72em;margin:1em auto;padding:0 1em;line-height:1.4}"
         "table{border-collapse:collapse;font-size:0.9em}td,th{border:1px solid #999;padding:3px 6px}"
         "th{background:#eee}td{text-align:right}td:first-child{text-align:left}"
-        "img{max-width:48%;margin:0.5em 0.5%}dt{font-weight:bold}dd{margin:0 0 0.4em 1.5em}")
+        "img{max-width:48%;margin:0.5em 0.5%}dt{font-weight:bold}dd{margin:0 0 0.4em 1.5em}"
+        "table.provenance td{text-align:left;font-size:0.9em}")
 
 
 def _html(blocks):
@@ -450,7 +454,8 @@ def _html(blocks):
         elif kind == "table":
             head = "".join(f"<th>{e(h)}</th>" for h in b[1])
             body = "".join("<tr>" + "".join(f"<td>{e(v)}</td>" for v in r) + "</tr>" for r in b[2])
-            out.append(f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
+            cls = f" class='{b[3]}'" if len(b) > 3 else ""
+            out.append(f"<table{cls}><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
         elif kind == "img":
             figs.append(f"<img src='{e(b[1])}' alt='{e(b[2])}' title='{e(b[2])}'>")
     if figs:

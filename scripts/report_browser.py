@@ -82,7 +82,8 @@ def inspect_report(browser, path):
     Returns
     -------
     dict
-        ``title`` (str), ``rows`` (table body rows, int), ``headers`` (list of str),
+        ``title`` (str), ``rows`` (body rows of the first table, int), ``headers``
+        (its column names, list of str),
         ``images`` (list of ``{"src", "complete", "width"}``, ``width`` being the
         natural width in pixels), ``errors`` (console messages of level SEVERE).
     """
@@ -94,8 +95,11 @@ def inspect_report(browser, path):
     images = browser.execute_script(
         "return Array.from(document.images).map(i => ({src: i.getAttribute('src'), complete: i.complete,"
         " width: i.naturalWidth}))")
-    headers = browser.execute_script("return Array.from(document.querySelectorAll('table th')).map(t => t.textContent)")
-    rows = browser.execute_script("return document.querySelectorAll('table tbody tr').length")
+    # the first table is the comparison (the provenance table follows)
+    headers = browser.execute_script(
+        "const t = document.querySelector('table'); return t ? Array.from(t.querySelectorAll('th')).map(h => h.textContent) : []")
+    rows = browser.execute_script(
+        "const t = document.querySelector('table tbody'); return t ? t.rows.length : 0")
     errors = [e["message"] for e in browser.get_log("browser") if e.get("level") == "SEVERE"]
     return {"title": browser.title, "rows": rows, "headers": headers, "images": images, "errors": errors}
 
