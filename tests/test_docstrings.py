@@ -19,7 +19,7 @@ import pytest
 
 numpydoc_validate = pytest.importorskip("numpydoc.validate")
 
-MODULES = ("granlp.observables", "granlp.compare", "granlp.plotting")
+MODULES = ("granlp.observables", "granlp.compare", "granlp.plotting", "granlp.figures")
 CHECKS = {"GL08", "SS01", "PR01", "PR02", "RT01"}
 
 

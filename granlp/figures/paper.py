@@ -43,6 +43,15 @@ def set_run_options(workers=None, checkpoint_dir=None, progress=None):
     ``workers > 1`` runs each ensemble on a local process pool (the result does not
     depend on it); with a ``checkpoint_dir`` every ensemble checkpoints there and an
     interrupted figure resumes where it stopped.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Processes per ensemble (1: in this process).
+    checkpoint_dir : str, optional
+        Folder of the ensembles' checkpoints.
+    progress : bool, optional
+        Progress bars.
     """
     if workers is not None:
         RUN_OPTIONS["workers"] = int(workers)
@@ -61,7 +70,28 @@ def ensemble(problem, count, seed, observables, sampler=None, label=None):
     """Accumulate ``observables`` over ``count`` networks of ``sampler`` (default: the
     faithful builder) with :func:`granlp.ensemble.run_ensemble` (streamed; network k
     from child k of ``seed``), using :data:`RUN_OPTIONS`.  Returns the observables
-    (filled copies, in the order given)."""
+    (filled copies, in the order given).
+
+    Parameters
+    ----------
+    problem : Problem
+        The piling.
+    count : int
+        Networks.
+    seed : int or SeedSequence
+        Root of the networks' streams.
+    observables : sequence of Observable
+        Empty templates.
+    sampler : Sampler, optional
+        Default: the faithful builder.
+    label : str, optional
+        Name of the checkpoint file.
+
+    Returns
+    -------
+    list of Observable
+        Filled copies, in the order given.
+    """
     from ..ensemble import run_ensemble
 
     sampler = SequentialBuilder(problem) if sampler is None else sampler
@@ -87,6 +117,15 @@ def fig3(size="quick", seed=3, mus=(0.2, 0.4, 0.6)):
     fig : matplotlib.figure.Figure
     data : dict
         mu -> ``{"sigma_f", "max_f"}`` of the network drawn (bottom half).
+
+    Parameters
+    ----------
+    size : {"quick", "paper"}
+        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
+    seed : int
+        Root seed of the figure's ensembles.
+    mus : sequence of float
+        Friction coefficients, one panel each.
     """
     _check_size(size)
     import matplotlib.pyplot as plt
@@ -127,7 +166,21 @@ def fig4(size="quick", seed=4):
     with the mean field ``4 f exp(-2 f)`` (eq. 9) dashed; inset: small forces,
     log-log.  Paper size: 10,000 pilings of 15 x 1000 (15 x 2000 at mu = 0.2);
     quick: 300 of 15 x 400.  The tail fit ``exp(-c f^alpha)`` over ``f >= 1.5`` is
-    returned with its jackknife error."""
+    returned with its jackknife error.
+
+    Parameters
+    ----------
+    size : {"quick", "paper"}
+        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
+    seed : int
+        Root seed of the figure's ensembles.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    data : dict
+        mu -> tail fit (alpha and its error, c, window), sigma_f, normalisation.
+    """
     _check_size(size)
     import matplotlib.pyplot as plt
 
@@ -156,7 +209,21 @@ def fig4(size="quick", seed=4):
 
 def fig7(size="quick", seed=4):
     """Fig. 7: ``<beta>(f)`` for mu = 0.2, 0.4, 0.6, beads with
-    ``|Q1 - Q2|/(Q1 + Q2) > 0.1``, the same runs as Fig. 4."""
+    ``|Q1 - Q2|/(Q1 + Q2) > 0.1``, the same runs as Fig. 4.
+
+    Parameters
+    ----------
+    size : {"quick", "paper"}
+        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
+    seed : int
+        Root seed of the figure's ensembles.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    data : dict
+        mu -> ``<beta>`` at f = 1 and 3, over all kept beads, and the kept fraction.
+    """
     _check_size(size)
     import matplotlib.pyplot as plt
 
@@ -177,7 +244,21 @@ def fig7(size="quick", seed=4):
 def fig5(size="quick", seed=5):
     """Fig. 5: ``Pi(q~)`` on a 25 x 100 slab at the bottom layer ``z = 100`` (index
     99), mu = 0.2 and 0.4.  Paper: ensemble size not stated, granlp uses 10,000;
-    quick: 500."""
+    quick: 500.
+
+    Parameters
+    ----------
+    size : {"quick", "paper"}
+        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
+    seed : int
+        Root seed of the figure's ensembles.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    data : dict
+        mu -> observed support of ``Pi``.
+    """
     _check_size(size)
     import matplotlib.pyplot as plt
 
@@ -195,7 +276,21 @@ def fig5(size="quick", seed=5):
 
 def fig9(size="quick", seed=9):
     """Fig. 9: ``<beta>(f)`` at mu = 0.2 for b = -1.275, 0, +1.275, bottom half of
-    15 x 50 slabs.  Paper: 10,000 pilings each; quick: 500."""
+    15 x 50 slabs.  Paper: 10,000 pilings each; quick: 500.
+
+    Parameters
+    ----------
+    size : {"quick", "paper"}
+        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
+    seed : int
+        Root seed of the figure's ensembles.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    data : dict
+        b -> ``<beta>`` over all kept beads and at f = 1.
+    """
     _check_size(size)
     import matplotlib.pyplot as plt
 
@@ -222,7 +317,23 @@ def _overload_problem(ratio, width=60, depth=30, mu=0.4):
 def fig10(size="quick", seed=10, ratio=10.0):
     """Fig. 10: (a) charge map of one realization under a localized overload
     ``dC0/C0 = ratio`` without gravity (60 x 30 slab, mu = 0.4); (b) the mean charge
-    at depth z = 25.  Paper: ensemble size not stated; granlp uses 5,000 (quick 300)."""
+    at depth z = 25.  Paper: ensemble size not stated; granlp uses 5,000 (quick 300).
+
+    Parameters
+    ----------
+    size : {"quick", "paper"}
+        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
+    seed : int
+        Root seed of the figure's ensembles.
+    ratio : float
+        The overload ``dC0/C0``.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    data : dict
+        ``kappa`` and its error (per layer).
+    """
     _check_size(size)
     import matplotlib.pyplot as plt
 
@@ -241,7 +352,23 @@ def fig10(size="quick", seed=10, ratio=10.0):
 def fig11(size="quick", seed=11, ratios=(50, 20, 10, 7, 5, 3, 2)):
     """Fig. 11: (a) ``C_max(z)`` for ``dC0/C0`` = 50 ... 2 with its linear fit; (b) the
     loss ``kappa`` against ``dC0/C0`` (mu = 0.4, 60 x 30 slab, w = 0).  Paper: size
-    not stated; granlp uses 2,000 networks per ratio (quick 150)."""
+    not stated; granlp uses 2,000 networks per ratio (quick 150).
+
+    Parameters
+    ----------
+    size : {"quick", "paper"}
+        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
+    seed : int
+        Root seed of the figure's ensembles.
+    ratios : sequence of float
+        The overloads ``dC0/C0``.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    data : dict
+        The ratios, ``kappa`` and its errors.
+    """
     _check_size(size)
     import matplotlib.pyplot as plt
 
@@ -265,7 +392,23 @@ def fig11(size="quick", seed=11, ratios=(50, 20, 10, 7, 5, 3, 2)):
 # -- Figs. 12, 13, 14: the heap --------------------------------------------------------
 
 def fig12(size="quick", seed=12, base=101):
-    """Fig. 12: the charge on the floor under one heap of base 101, mu = 0.2."""
+    """Fig. 12: the charge on the floor under one heap of base 101, mu = 0.2.
+
+    Parameters
+    ----------
+    size : {"quick", "paper"}
+        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
+    seed : int
+        Root seed of the figure's ensembles.
+    base : int
+        Beads on the floor.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    data : dict
+        The largest floor charge (units of the bead weight).
+    """
     _check_size(size)
     import matplotlib.pyplot as plt
 
@@ -297,7 +440,21 @@ def fig13(size="quick", seed=13):
     """Fig. 13: mean charge on the floor of the heap (base 101) at mu = 0.2 for
     b = -1.275, 0, +1.275, and the frictionless heap (unique network).  Paper:
     100,000 pilings; quick: 1,000.  The dip (centre minus shoulders) is measured,
-    not assumed."""
+    not assumed.
+
+    Parameters
+    ----------
+    size : {"quick", "paper"}
+        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
+    seed : int
+        Root seed of the figure's ensembles.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    data : dict
+        (mu, b) -> dip (centre minus shoulders) with its error.
+    """
     _check_size(size)
     import matplotlib.pyplot as plt
 
@@ -319,7 +476,21 @@ def fig14(size="quick", seed=13):
     heap for b = -1.275, 0, +1.275 at mu = 0.2 (the Fig. 13 runs), with the fit of
     eq. (14), ``K + lambda (sxz/szz)^2``.  The data also hold the same fit of the
     contact (Love-Weber) stress (``contact_K``, ``contact_lambda``; not plotted), whose
-    tangential terms have the opposite sign (:func:`granlp.equations.contact_stress`)."""
+    tangential terms have the opposite sign (:func:`granlp.equations.contact_stress`).
+
+    Parameters
+    ----------
+    size : {"quick", "paper"}
+        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
+    seed : int
+        Root seed of the figure's ensembles.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    data : dict
+        b -> K and lambda of eq. (14), for eq. (15) and the contact stress.
+    """
     _check_size(size)
     import matplotlib.pyplot as plt
 
