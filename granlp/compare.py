@@ -237,8 +237,11 @@ def _options_text(opts):
 def _run_one(sampler, n, ss, chunk, progress, obs):
     """Draw ``n`` networks into ``obs``; returns (networks, wall s, cpu s, warnings)."""
     t0, c0 = time.perf_counter(), time.process_time()
+    # a chain sampler runs its chains before the first network comes out: it shows
+    # its own progress; the networks of the others are counted here
+    chains = hasattr(sampler, "chains")
     bar = None
-    if progress:
+    if progress and not chains:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=n, desc=f"{sampler.name:>10}", unit="net", delay=PROGRESS_DELAY,
@@ -246,10 +249,7 @@ def _run_one(sampler, n, ss, chunk, progress, obs):
     got = 0
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        # the chain sampler runs its chains before the first network comes out: let
-        # it show its own progress; the others are counted here
-        inner = progress if getattr(sampler, "name", "") == "uniform" else False
-        gen = sampler.sample(n, seed=ss, progress=inner)
+        gen = sampler.sample(n, seed=ss, progress=bool(progress) and chains)
         while True:
             part = list(itertools.islice(gen, chunk))
             if not part:

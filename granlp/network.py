@@ -302,28 +302,48 @@ class Networks:
 
     @property
     def geometry(self):
+        """The problem's :class:`~granlp.Geometry` (piling)."""
         return self.problem.geometry
 
     @property
     def law(self):
+        """The problem's :class:`~granlp.ContactLaw` (mu, bias)."""
         return self.problem.law
 
     # -- derived quantities ----------------------------------------------
     def incoming(self):
-        """``Q1, Q2, S1, S2`` received by each bead (see :func:`incoming`)."""
+        """``Q1, Q2, S1, S2`` received by each bead (see :func:`incoming`).
+
+        Returns
+        -------
+        Q1, Q2, S1, S2 : numpy.ndarray, shape (n, depth, width)
+            Units of the bead weight.
+        """
         return incoming(self.geometry, self.q1, self.q2, self.s1, self.s2)
 
     def contacts(self):
         """``n1, t1, n2, t2`` of each bead's lower contacts (compression positive).
 
-        Each contact with its own angle (``geometry.theta1``, ``theta2``)."""
+        Each contact with its own angle (``geometry.theta1``, ``theta2``).
+
+        Returns
+        -------
+        n1, t1, n2, t2 : numpy.ndarray, shape (n, depth, width)
+            Normal (compression positive) and tangential forces, units of the bead weight.
+        """
         trig = self.geometry.contact_trig()
         return normal_tangential(self.q1, self.q2, self.s1, self.s2, trig[2], trig[3])
 
     def incoming_contacts(self):
         """``N1, T1, N2, T2``: the upper contacts' normal and tangential forces.
 
-        With the upper contacts' angles (:meth:`granlp.Geometry.contact_angles`)."""
+        With the upper contacts' angles (:meth:`granlp.Geometry.contact_angles`).
+
+        Returns
+        -------
+        N1, T1, N2, T2 : numpy.ndarray, shape (n, depth, width)
+            Units of the bead weight.
+        """
         trig = self.geometry.contact_trig()
         return normal_tangential(*self.incoming(), trig[0], trig[1])
 
@@ -333,7 +353,13 @@ class Networks:
         return self.q1 + self.q2
 
     def layer_mean_charge(self):
-        """``<C(z)>``: mean charge over the existing beads of each layer, shape (n, depth)."""
+        """``<C(z)>``: mean charge over the existing beads of each layer, shape (n, depth).
+
+        Returns
+        -------
+        numpy.ndarray, shape (n, depth)
+            Units of the bead weight.
+        """
         m = self.geometry.mask
         return (self.charge * m).sum(axis=-1) / m.sum(axis=-1)
 
@@ -346,7 +372,13 @@ class Networks:
         return np.where(self.geometry.mask, out, np.nan)
 
     def redistribution(self):
-        """Redistribution fractions ``q~1 = q1/C``, ``q~2 = q2/C`` (NaN where C = 0)."""
+        """Redistribution fractions ``q~1 = q1/C``, ``q~2 = q2/C`` (NaN where C = 0).
+
+        Returns
+        -------
+        q1_frac, q2_frac : numpy.ndarray, shape (n, depth, width)
+            Dimensionless, ``q1_frac + q2_frac = 1``.
+        """
         C = self.charge
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.where(C > 0, self.q1 / C, np.nan), np.where(C > 0, self.q2 / C, np.nan)
@@ -393,7 +425,13 @@ class Networks:
 
     # -- files -------------------------------------------------------------
     def to_dict(self):
-        """The ``.npz`` content of docs/file-format.md as a dict of arrays."""
+        """The ``.npz`` content of docs/file-format.md as a dict of arrays.
+
+        Returns
+        -------
+        dict of numpy.ndarray
+            Field name -> array, as :meth:`save` writes them.
+        """
         g = self.geometry
         d = {k: getattr(self, k) for k in FORCE_KEYS}
         d.update(
@@ -446,7 +484,19 @@ class Networks:
 
     @classmethod
     def load(cls, path, max_bytes=None):
-        """Read a network file (:func:`load`); raises :class:`NetworkFileError` if it is not valid."""
+        """Read a network file (:func:`load`); raises :class:`NetworkFileError` if it is not valid.
+
+        Parameters
+        ----------
+        path : str or path
+            A ``.npz`` network file.
+        max_bytes : int, optional
+            Refuse files declaring more bytes of arrays (default :data:`MAX_LOAD_BYTES`).
+
+        Returns
+        -------
+        Networks
+        """
         return load(path, max_bytes=max_bytes)
 
 
