@@ -73,7 +73,8 @@ dropped).  Per network the builder records ``draws`` (accepted), ``failures``
 import numba
 import numpy as np
 
-from ..equations import p_interval_k, p_interval_lin, vertex_base, vertex_split
+from .. import _kernels as K
+from ..equations import vertex_split
 from ..errors import BuilderStalledError, InvalidParameterError
 from .base import Sampler
 
@@ -88,31 +89,79 @@ _OK, _STALLED, _INFEASIBLE = 0, 1, 2
 
 
 @numba.njit(cache=True)
-def build_kernel(mask, cyclic, ul, ur, lr, ll, lid, w, slopes, vcoef, start, direction, rng,
-                 schedule, local_reset, k_start, fails_per_step, k_max, max_draws,
-                 q1, q2, s1, s2, p, effort):
-    """Engine of the builder (see the module docstring); fills q1, q2, s1, s2, p.
+def _next_column(i, step, W):
+    """The column after ``i`` going round a layer of width ``W`` in direction ``step``."""
+    i += step
+    if i == W:
+        return 0
+    if i < 0:
+        return W - 1
+    return i
 
-    ``effort`` (int64[6]) receives draws, failures, deepest backtrack, redraws, a
-    status (0 complete, 1 stalled at ``max_draws``, 2 a failure in the top layer:
-    no network exists) and the deepest layer where a draw was accepted.
-    ``slopes`` (depth, width, 4) are the per-contact cones
-    (``Problem.bead_slopes``), ``vcoef`` (depth, width, 14) the per-bead
-    coefficients of eq. (5) and of the ``p`` interval
-    (``Problem.interval_coefficients``).
+
+@numba.njit(cache=True)
+def _cone_back(mask, cyclic, pending, z, i, kb):
+    """Mark pending the ``kb`` layers of bead ``(z, i)``'s upstream cone; returns the top row."""
+    W = mask.shape[1]
+    for j in range(1, kb + 1):
+        for c in range(j + 1):
+            col = i + c
+            if col >= W:
+                if not cyclic:
+                    continue
+                col = col % W
+            if mask[z - j, col]:
+                pending[z - j, col] = True
+    return z - kb
+
+
+@numba.njit(cache=True)
+def _literal_back(mask, pending, start, direction, z, k, nf):
+    """Mark pending the last ``nf`` beads of the visiting sequence before ``(z, k)``; returns the top row."""
+    W = mask.shape[1]
+    left = nf
+    zz = z
+    kk = k
+    top = z
+    while left > 0 and zz >= 0:
+        kk -= 1
+        if kk < 0:
+            zz -= 1
+            if zz < 0:
+                break
+            kk = W - 1
+        j = (start[zz] + direction[zz] * kk) % W
+        if mask[zz, j]:
+            pending[zz, j] = True
+            top = zz
+            left -= 1
+    return top
+
+
+@numba.njit(cache=True)
+def build_kernel(lat, start, direction, rng, schedule, out, effort):
+    """Engine of the builder (see the module docstring); fills ``out = (q1, q2, s1, s2, p)``.
+
+    ``lat`` is the problem's lattice record (:func:`granlp._kernels.lattice`, either
+    form), ``start, direction`` (int64 (depth,)) each layer's first
+    column and direction of visit, ``schedule`` the tuple ``(kind, local_reset,
+    k_start, fails_per_step, k_max, max_draws)`` (``kind`` 0 cone, 1 literal;
+    ``k_max`` 0 for no cap).  ``effort`` (int64[6]) receives draws, failures,
+    deepest backtrack, redraws, a status (0 complete, 1 stalled at ``max_draws``, 2
+    a failure in the top layer: no network exists) and the deepest layer where a
+    draw was accepted.  Returns the topmost pending layer.
     """
+    mask, ul, ur, lr, ll, cyclic, lid, w, coef, slopes = lat
+    kind, local_reset, k_start, fails_per_step, k_max, max_draws = schedule
+    q1, q2, s1, s2, p = out
     D, W = mask.shape
     pending = mask.copy()
     drawn_once = np.zeros((D, W), dtype=np.bool_)
+    cnt = np.zeros((D, W), dtype=np.int64)
     rmin = 0
     pos_max = -1
     zdeep = -1
-    cnt = np.zeros((D, W), dtype=np.int64)
-    nf = 0
-    draws = 0
-    fails = 0
-    deepest = 0
-    redrawn = 0
+    nf = draws = fails = deepest = redrawn = 0
     status = _OK
     while rmin < D:
         z = rmin
@@ -120,39 +169,13 @@ def build_kernel(mask, cyclic, ul, ur, lr, ll, lid, w, slopes, vcoef, start, dir
         step = direction[z]
         i = start[z] - step
         for k in range(W):
-            i += step
-            if i == W:
-                i = 0
-            elif i < 0:
-                i = W - 1
+            i = _next_column(i, step, W)
             if not pending[z, i]:
                 continue
-            # what the bead receives (docs/file-format.md): upper-left gives q1, s1; upper-right q2, s2
-            if z == 0:
-                Q1 = Q2 = 0.5 * lid[i]
-                S1 = S2 = 0.0
-            else:
-                Q1 = S1 = Q2 = S2 = 0.0
-                a = ul[z, i]
-                if a >= 0:
-                    Q1 = q1[z - 1, a]
-                    S1 = s1[z - 1, a]
-                b = ur[z, i]
-                if b >= 0:
-                    Q2 = q2[z - 1, b]
-                    S2 = s2[z - 1, b]
+            Q1, Q2, S1, S2 = K.incoming(ul, ur, lid, q1, q2, s1, s2, z, i)
             Sigma = S1 + S2
-            # (direct indexing: a view vcoef[z, i] would cost a reference count per bead)
-            kap = vcoef[z, i, 1]
-            v1, v2 = vertex_base(Q1, Q2, S1, S2, w, vcoef[z, i, 0], vcoef[z, i, 2], vcoef[z, i, 3],
-                                 vcoef[z, i, 4], vcoef[z, i, 5])
-            A1 = vcoef[z, i, 6]
-            if A1 == A1:  # not NaN: every alpha > 0 (equations.interval_coefficients)
-                lo, hi = p_interval_lin(v1, v2, kap, Sigma, A1, vcoef[z, i, 7], vcoef[z, i, 8], vcoef[z, i, 9],
-                                        vcoef[z, i, 10], vcoef[z, i, 11], vcoef[z, i, 12], vcoef[z, i, 13])
-            else:
-                lo, hi = p_interval_k(v1, v2, kap, Sigma, slopes[z, i, 0], slopes[z, i, 1], slopes[z, i, 2],
-                                      slopes[z, i, 3])
+            v1, v2 = K.bead_base(coef, z, i, Q1, Q2, S1, S2, w)
+            lo, hi = K.bead_interval(coef, slopes, z, i, v1, v2, Sigma)
             tol = 1e-12 * (Q1 + Q2 + w + abs(Sigma))
             if hi >= lo - tol:
                 if hi > lo:
@@ -160,15 +183,13 @@ def build_kernel(mask, cyclic, ul, ur, lr, ll, lid, w, slopes, vcoef, start, dir
                 else:
                     pv = 0.5 * (lo + hi)
                 x1, x2 = vertex_split(Sigma, pv)
-                q1[z, i] = v1 + kap * pv
-                q2[z, i] = v2 - kap * pv
+                q1[z, i], q2[z, i] = K.bead_shift(coef, z, i, v1, v2, pv)
                 s1[z, i] = x1
                 s2[z, i] = x2
                 p[z, i] = pv
                 pending[z, i] = False
                 draws += 1
-                if z > zdeep:
-                    zdeep = z
+                zdeep = max(zdeep, z)
                 if local_reset:
                     cnt[z, i] = 0
                 elif z * W + k > pos_max:
@@ -182,57 +203,26 @@ def build_kernel(mask, cyclic, ul, ur, lr, ll, lid, w, slopes, vcoef, start, dir
                         pending[z + 1, lr[z, i]] = True
                     if ll[z, i] >= 0:
                         pending[z + 1, ll[z, i]] = True
+                continue
+            fails += 1
+            if local_reset:
+                cnt[z, i] += 1
+                nf = cnt[z, i]
             else:
-                fails += 1
-                if local_reset:
-                    cnt[z, i] += 1
-                    nf = cnt[z, i]
-                else:
-                    nf += 1
-                failed = True
-                if z == 0:
-                    status = _INFEASIBLE
-                    break
-                if schedule == _CONE:
-                    kb = k_start + (nf - 1) // fails_per_step
-                    if k_max > 0 and kb > k_max:
-                        kb = k_max
-                    if kb > z:
-                        kb = z
-                    for j in range(1, kb + 1):
-                        for c in range(j + 1):
-                            col = i + c
-                            if col >= W:
-                                if not cyclic:
-                                    continue
-                                col = col % W
-                            if mask[z - j, col]:
-                                pending[z - j, col] = True
-                    back = kb
-                    rmin = z - kb
-                else:
-                    # walk back nf beads along the visiting sequence
-                    left = nf
-                    zz = z
-                    kk = k
-                    top = z
-                    while left > 0 and zz >= 0:
-                        kk -= 1
-                        if kk < 0:
-                            zz -= 1
-                            if zz < 0:
-                                break
-                            kk = W - 1
-                        j = (start[zz] + direction[zz] * kk) % W
-                        if mask[zz, j]:
-                            pending[zz, j] = True
-                            top = zz
-                            left -= 1
-                    back = z - top
-                    rmin = top
-                if back > deepest:
-                    deepest = back
+                nf += 1
+            failed = True
+            if z == 0:
+                status = _INFEASIBLE
                 break
+            if kind == _CONE:
+                kb = k_start + (nf - 1) // fails_per_step
+                if k_max > 0 and kb > k_max:
+                    kb = k_max
+                rmin = _cone_back(mask, cyclic, pending, z, i, min(kb, z))
+            else:
+                rmin = _literal_back(mask, pending, start, direction, z, k, nf)
+            deepest = max(deepest, z - rmin)
+            break
         if status != _OK:
             break
         if not failed:
@@ -247,7 +237,6 @@ def build_kernel(mask, cyclic, ul, ur, lr, ll, lid, w, slopes, vcoef, start, dir
     effort[_STATUS] = status
     effort[_ZDEEP] = zdeep
     return rmin
-
 
 
 class SequentialBuilder(Sampler):
@@ -294,15 +283,7 @@ class SequentialBuilder(Sampler):
         self.max_draws = int(max_draws) if max_draws is not None else 2000 * max(problem.n_beads, 1)
         self.jit = bool(jit)
         self.local_reset = bool(local_reset)
-        g = problem.geometry
-        lr, ll = g.lower_columns()
-        self._static = (
-            np.ascontiguousarray(g.mask), bool(g.cyclic),
-            np.ascontiguousarray(g.upper_left), np.ascontiguousarray(g.upper_right),
-            lr, ll, np.ascontiguousarray(g.lid, dtype=float), float(g.weight),
-            np.ascontiguousarray(problem.bead_slopes, dtype=float),
-            np.ascontiguousarray(problem.interval_coefficients, dtype=float),
-        )
+        self._lattice = K.lattice(problem, compact=problem.regular)
 
     @classmethod
     def add_arguments(cls, parser):
@@ -342,12 +323,9 @@ class SequentialBuilder(Sampler):
         arrays = [np.zeros((D, W)) for _ in range(5)]
         eff = np.zeros(6, dtype=np.int64)
         kernel = build_kernel if self.jit else build_kernel.py_func
-        kernel(
-            *self._static, start, direction, rng,
-            _CONE if self.schedule == "cone" else _LITERAL, self.local_reset,
-            self.k_start, self.fails_per_step, self.k_max or 0, self.max_draws,
-            *arrays, eff,
-        )
+        schedule = (_CONE if self.schedule == "cone" else _LITERAL, self.local_reset, self.k_start,
+                    self.fails_per_step, self.k_max or 0, self.max_draws)
+        kernel(self._lattice, start, direction, rng, schedule, tuple(arrays), eff)
         effort = {"draws": int(eff[_DRAWS]), "failures": int(eff[_FAILS]),
                   "deepest_backtrack": int(eff[_DEEPEST]), "redrawn": int(eff[_REDRAWN])}
         if eff[_STATUS] == _STALLED:
