@@ -65,11 +65,14 @@ _GHOST = "force on a bead that does not exist"
 class CheckReport:
     """Result of :func:`check`.
 
-    Attributes
+    ``str(report)`` is the one-line verdict ``granlp check`` prints.
+
+    Parameters
     ----------
     ok : bool
         True when no bead of any network violates anything.
     n_networks : int
+        Networks checked.
     n_bad_networks : int
         Networks with at least one violation.
     n_violations : int
@@ -81,6 +84,8 @@ class CheckReport:
         ``(network, z, i, condition, relative value)`` of the worst violation.
     bad_networks : numpy.ndarray of int
         Indices of the networks that fail.
+    rtol, atol : float
+        The tolerances the networks were checked with.
     """
 
     ok: bool
@@ -153,6 +158,15 @@ def check(networks, rtol=RTOL, atol=ATOL, jit=True):
 
 def verify(networks, rtol=RTOL, atol=ATOL, jit=True):
     """Like :func:`check` but raise :class:`NetworkViolationError` on any violation.
+
+    Parameters
+    ----------
+    networks : Networks or str or os.PathLike
+        Networks in memory, or the path of a ``.npz`` file.
+    rtol, atol : float
+        Tolerances (see the module docstring).
+    jit : bool, optional
+        Use the compiled checker (default) or the NumPy reference.
 
     Returns
     -------
