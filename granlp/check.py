@@ -389,6 +389,18 @@ def _max_rel(m, r, sc, scf):
 
 
 @numba.njit(cache=True)
+def _max_nan(a, b):
+    """``max(a, b)`` as :func:`numpy.max` takes it (a NaN wins)."""
+    return b if (b > a or b != b) else a
+
+
+@numba.njit(cache=True)
+def _reaches(m, thr):
+    """True when ``m >= thr`` or either is NaN."""
+    return not m < thr
+
+
+@numba.njit(cache=True)
 def _inf_max(m):
     """``max(m, inf)`` as :func:`numpy.max` takes it (a NaN wins)."""
     return m if m != m else np.inf
@@ -432,10 +444,12 @@ def _check_kernel(forces, lattice, params, scalar):
     """Check every bead of every network; the compiled core of :func:`check`.
 
     One sweep over the beads of each network computes the largest relative
-    residuals and ``F_max``.  A bead within ``rtol * F_b`` passes whatever ``F_max``
-    is (when ``atol >= 0``), so the second, exact sweep (the full tolerance, the
-    counts, the worst violation) runs only over a network where some bead is not,
-    some value is not finite, or a bead that does not exist carries force.
+    residuals ``r / F_b`` and ``F_max``.  A bead whose residuals are all below
+    ``rtol (1 - 1e-7) F_b`` passes whatever ``F_max`` is (when ``atol >= 0``), so the
+    second, exact sweep (the full tolerance, the counts, the worst violation) runs
+    only over a network where the largest relative residual reaches that, a bead
+    with ``F_b = 0`` has a nonzero residual, a value is not finite, or a bead that
+    does not exist carries force.
 
     Parameters
     ----------
@@ -472,15 +486,22 @@ def _check_kernel(forces, lattice, params, scalar):
     ghost = np.zeros(n, np.int64)
     first_ghost = (-1, -1, -1)
     best = (-np.inf, -1, -1, -1, -1)  # worst violation: value, condition, network, z, i
-    m0 = m1 = m2 = m3 = m4 = m5 = m6 = m7 = m8 = 0.0  # largest relative residuals
+    g0 = g1 = g2 = g3 = g4 = g5 = g6 = g7 = g8 = 0.0  # largest relative residuals
+    # a bead whose residuals r all satisfy r / F_b < thr passes whatever F_max is
+    thr = rtol * (1.0 - 1e-7)
     for k in range(n):
         fmax = 0.0
+        m0 = m1 = m2 = m3 = m4 = m5 = m6 = m7 = m8 = 0.0  # the same over network k
         recheck = not atol >= 0.0
         for exact in (False, True):
             # the exact sweep (tolerance rtol F_b + atol F_max, counts, worst) runs only
             # over a network where the first found something
-            if exact and not recheck:
-                break
+            if exact:
+                recheck |= (_reaches(m0, thr) | _reaches(m1, thr) | _reaches(m2, thr) | _reaches(m3, thr)
+                            | _reaches(m4, thr) | _reaches(m5, thr) | _reaches(m6, thr) | _reaches(m7, thr)
+                            | _reaches(m8, thr))
+                if not recheck:
+                    break
             n_bad = 0
             n_ghost = 0
             for z in range(D):
@@ -555,9 +576,10 @@ def _check_kernel(forces, lattice, params, scalar):
                         m6 = _max_rel(m6, r6, sc, scf)
                         m7 = _max_rel(m7, r7, sc, scf)
                         m8 = _max_rel(m8, r8, sc, scf)
-                        lim = rtol * scale
-                        recheck |= ((r0 > lim) | (r1 > lim) | (r2 > lim) | (r3 > lim) | (r4 > lim)
-                                    | (r5 > lim) | (r6 > lim) | (r7 > lim) | (r8 > lim))
+                        if not scale > 1e-250:
+                            # F_b = 0 (or so small that rtol F_b may underflow): the
+                            # tolerance is atol F_max alone
+                            recheck |= (r0 + r1 + r2 + r3 + r4 + r5 + r6 + r7 + r8) != 0.0
                     else:
                         recheck = True
                         m0, m1, m2 = _inf_max(m0), _inf_max(m1), _inf_max(m2)
@@ -565,6 +587,9 @@ def _check_kernel(forces, lattice, params, scalar):
                         m6, m7, m8 = _inf_max(m6), _inf_max(m7), _inf_max(m8)
             bad[k] = n_bad
             ghost[k] = n_ghost
-    maxres = np.array([m0, m1, m2, m3, m4, m5, m6, m7, m8])
+        g0, g1, g2 = _max_nan(g0, m0), _max_nan(g1, m1), _max_nan(g2, m2)
+        g3, g4, g5 = _max_nan(g3, m3), _max_nan(g4, m4), _max_nan(g5, m5)
+        g6, g7, g8 = _max_nan(g6, m6), _max_nan(g7, m7), _max_nan(g8, m8)
+    maxres = np.array([g0, g1, g2, g3, g4, g5, g6, g7, g8])
     record = np.array([best[1], best[2], best[3], best[4], first_ghost[0], first_ghost[1], first_ghost[2]], np.int64)
     return bad, ghost, maxres[:nc].copy(), record, np.array([best[0]])

@@ -1,10 +1,12 @@
 #!/usr/bin/env python
 """Benchmark of the faithful sequential builder.
 
-Prints, for 15 x 1000 slabs at mu = 0.2, 0.4, 0.6: accepted draws per second and
+Prints, for 15 x 1000 slabs at mu = 0, 0.2, 0.4, 0.6: accepted draws per second and
 seconds per network of the numba engine, next to the same engine run as plain
 Python (``jit=False``, identical code and results) timed in the same run, and the
-cost of the shared checker per network.  Single process: the figures are per core.
+cost of the shared checker per network (``scripts/bench_check.py`` compares it with
+the builder and with another checkout's checker in detail).  Single process: the
+figures are per core.
 
 With ``--baseline PATH`` (a checkout of another granlp version), the builder of
 this tree and that of ``PATH`` are timed in the same run instead: each in its own
@@ -107,7 +109,7 @@ def main():
     ap.add_argument("--depth", type=int, default=1000)
     ap.add_argument("--networks", type=int, default=20, help="networks per mu for the numba engine")
     ap.add_argument("--python-networks", type=int, default=1, help="networks per mu for the plain-Python baseline")
-    ap.add_argument("--mu", type=float, nargs="+", default=[0.2, 0.4, 0.6])
+    ap.add_argument("--mu", type=float, nargs="+", default=[0.0, 0.2, 0.4, 0.6])
     ap.add_argument("--baseline", metavar="PATH", help="another granlp tree to time in the same run")
     ap.add_argument("--repeats", type=int, default=5, help="with --baseline: interleaved repeats (best kept)")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
@@ -131,10 +133,11 @@ def main():
         tf, df = timed_build(fast, seeds)
         ts, ds = timed_build(slow, seeds[: args.python_networks])
         nets = fast.run(3, seed=1)
+        singles = [nets[k] for k in range(len(nets))]  # the checker's time, not the slicing's
         t0 = time.perf_counter()
-        for k in range(len(nets)):
-            gl.verify(nets[k])
-        tc = (time.perf_counter() - t0) / len(nets)
+        for n in singles:
+            gl.verify(n)
+        tc = (time.perf_counter() - t0) / len(singles)
         rf, rs = df / tf, ds / ts
         print(f"{mu:4.1f} {df / args.networks / pb.n_beads:10.2f} {rf:14.3e} {tf / args.networks:12.4f} "
               f"{rs:15.3e} {ts / args.python_networks:13.3f} {rf / rs:9.0f} {tc:12.4f}")

@@ -210,3 +210,13 @@ def test_random_tampering(networks, name, field, where, delta):
     report = both(tampered(nets, field, 0, z, i, getattr(nets, field)[0, z, i] + delta))
     if not np.isfinite(delta) or abs(delta) > 1e-6:
         assert not report.ok
+
+
+def test_zero_bead_with_a_tiny_residual():
+    """A bead with F_b = 0 is judged by atol F_max alone (scalar model: s is not in F_b)."""
+    problem = gl.Problem.create(gl.slab(12, 10, overload=(6, 1.0), weight=0.0), 0.4)
+    nets = gl.QModelSampler(problem).run(1, seed=3)
+    z, i = map(int, np.argwhere(nets.charge[0] == 0)[-1])
+    bad = tampered(nets, "s1", 0, z, i, 1e-20)
+    assert not both(bad, atol=0.0).ok
+    assert both(bad).ok  # within atol F_max
