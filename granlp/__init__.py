@@ -13,6 +13,7 @@ from .errors import (
     InvalidParameterError,
     NetworkFileError,
     NetworkViolationError,
+    ParameterTypeError,
     SolverError,
 )
 from .geometry import Geometry, heap, slab
@@ -50,6 +51,7 @@ __all__ = [
     "run_ensemble",
     "GranlpError",
     "InvalidParameterError",
+    "ParameterTypeError",
     "NetworkViolationError",
     "NetworkFileError",
     "BuilderStalledError",

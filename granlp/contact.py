@@ -22,6 +22,7 @@ import math
 import numpy as np
 
 from .errors import InvalidParameterError
+from .validation import check_real
 
 __all__ = ["ContactLaw", "MU_MAX"]
 
@@ -30,13 +31,8 @@ MU_MAX = math.tan(math.radians(60.0))
 
 
 def _finite_float(name, value):
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InvalidParameterError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(x):
-        raise InvalidParameterError(f"{name} must be finite, got {x}")
-    return x
+    """``value`` as a finite float (``True``, None, strings and NaN refused)."""
+    return check_real(name, value)
 
 
 @dataclass(frozen=True)

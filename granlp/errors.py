@@ -7,6 +7,7 @@ command line can print it as one clear line.
 __all__ = [
     "GranlpError",
     "InvalidParameterError",
+    "ParameterTypeError",
     "NetworkViolationError",
     "NetworkFileError",
     "BuilderStalledError",
@@ -20,6 +21,13 @@ class GranlpError(Exception):
 
 class InvalidParameterError(GranlpError, ValueError):
     """A parameter is outside the range the model allows (the message says which)."""
+
+
+class ParameterTypeError(InvalidParameterError, TypeError):
+    """A parameter has the wrong type (None or a string where a number is needed).
+
+    Both an :class:`InvalidParameterError` and a :class:`TypeError`.
+    """
 
 
 class NetworkViolationError(GranlpError):

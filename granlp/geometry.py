@@ -23,30 +23,30 @@ stay those of the regular lattice.
 
 from dataclasses import dataclass, field
 import math
-import numbers
 
 import numpy as np
 
 from .errors import InvalidParameterError
+from . import validation as V
 
 #: The regular lattice's contact angle, radians.
 THETA0 = math.pi / 3.0
 #: Largest disorder amplitude accepted, degrees (angles stay in (30, 90) degrees).
 MAX_DISORDER = 29.0
+#: Largest lid charge, overload and bead weight accepted, in units of the bead
+#: weight: far above any physical set-up, far below where sums of charges overflow.
+MAX_CHARGE = 1e12
 
-__all__ = ["Geometry", "slab", "heap", "disorder_angles", "THETA0", "MAX_DISORDER"]
+__all__ = ["Geometry", "slab", "heap", "heap_depth", "disorder_angles", "THETA0", "MAX_DISORDER", "MAX_CHARGE"]
 
 
 def _positive_int(name, value, minimum=1):
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        if isinstance(value, float) and value.is_integer():
-            value = int(value)
-        else:
-            raise InvalidParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    value = int(value)
-    if value < minimum:
-        raise InvalidParameterError(f"{name} must be an integer >= {minimum}, got {value}")
-    return value
+    return V.check_int(name, value, minimum)
+
+
+def _seed(name, value):
+    """A seed of the contact angles: None or a non-negative integer."""
+    return V.check_int(name, value, 0, allow_none=True)
 
 
 def _frozen(a):
@@ -94,14 +94,16 @@ class Geometry:
         if mask.ndim != 2 or mask.shape[0] < 1 or mask.shape[1] < 1:
             raise InvalidParameterError(f"mask must be a non-empty 2-D array, got shape {mask.shape}")
         depth, width = mask.shape
-        lid = np.asarray(self.lid, dtype=float)
+        try:
+            lid = np.asarray(self.lid, dtype=float)
+        except (TypeError, ValueError):
+            raise InvalidParameterError(f"lid must be real charges, got {self.lid!r}") from None
         if lid.shape != (width,):
             raise InvalidParameterError(f"lid must have shape ({width},), got {lid.shape}")
-        if not np.all(np.isfinite(lid)) or np.any(lid < 0):
-            raise InvalidParameterError("lid charges must be finite and >= 0 (a lid only presses)")
-        w = float(self.weight)
-        if not math.isfinite(w) or w < 0:
-            raise InvalidParameterError(f"weight must be finite and >= 0, got {self.weight!r}")
+        if not np.all(np.isfinite(lid)) or np.any(lid < 0) or np.any(lid > MAX_CHARGE):
+            raise InvalidParameterError(f"lid charges must be finite and in [0, {MAX_CHARGE:.0e}] bead weights "
+                                        "(a lid only presses)")
+        w = V.check_real("weight", self.weight, 0.0, MAX_CHARGE)
         object.__setattr__(self, "mask", _frozen(mask))
         object.__setattr__(self, "lid", _frozen(np.where(mask[0], lid, 0.0)))
         object.__setattr__(self, "weight", w)
@@ -312,10 +314,8 @@ def disorder_angles(shape, disorder, seed=None):
     theta1, theta2 : numpy.ndarray, radians
         ``pi/3 + radians(d) (2 u - 1)``: exactly ``pi/3`` when ``d = 0``.
     """
-    d = float(disorder)
-    if not math.isfinite(d) or not 0.0 <= d <= MAX_DISORDER:
-        raise InvalidParameterError(f"disorder must be in [0, {MAX_DISORDER}] degrees, got {disorder!r}")
-    rng = np.random.default_rng(seed)
+    d = V.check_real("disorder", disorder, 0.0, MAX_DISORDER)
+    rng = np.random.default_rng(_seed("disorder_seed", seed))
     u1 = rng.random(shape)
     u2 = rng.random(shape)
     amp = math.radians(d)
@@ -350,6 +350,10 @@ def slab(width, depth, lid=0.0, overload=None, weight=1.0, disorder=0.0, disorde
     """
     width = _positive_int("width", width)
     depth = _positive_int("depth", depth)
+    V.check_grid(depth, width, "width x depth")
+    disorder_seed = _seed("disorder_seed", disorder_seed)
+    if np.ndim(lid) == 0:
+        V.check_real("lid", lid, 0.0, MAX_CHARGE)
     try:
         lid_arr = np.array(np.broadcast_to(np.asarray(lid, dtype=float), (width,)))
     except (TypeError, ValueError):
@@ -358,13 +362,12 @@ def slab(width, depth, lid=0.0, overload=None, weight=1.0, disorder=0.0, disorde
         ) from None
     params = {"width": width, "depth": depth, "lid": lid if np.ndim(lid) == 0 else "array"}
     if overload is not None:
-        i0, dc = overload
-        i0 = int(i0)
-        dc = float(dc)
-        if not 0 <= i0 < width:
-            raise InvalidParameterError(f"overload bead {i0} is outside 0..{width - 1}")
-        if not math.isfinite(dc) or dc < 0:
-            raise InvalidParameterError(f"overload dC0 must be finite and >= 0, got {dc}")
+        try:
+            i0, dc = overload
+        except (TypeError, ValueError):
+            raise InvalidParameterError(f"overload must be a pair (i, dC0), got {overload!r}") from None
+        i0 = V.check_index("overload bead i", i0, width, "top bead")
+        dc = V.check_real("overload dC0", dc, 0.0, MAX_CHARGE)
         lid_arr = lid_arr.copy()
         lid_arr[i0] += dc
         params["overload"] = (i0, dc)
@@ -373,6 +376,21 @@ def slab(width, depth, lid=0.0, overload=None, weight=1.0, disorder=0.0, disorde
         params["disorder"] = float(disorder)
         params["disorder_seed"] = disorder_seed
     return Geometry("slab", np.ones((depth, width), dtype=bool), lid_arr, weight, True, params, th1, th2)
+
+
+def heap_depth(base):
+    """Rows of the heap of ``base`` beads: ``(base - 1) // 3 + 1`` (see :func:`heap`).
+
+    Parameters
+    ----------
+    base : int
+        Beads in the bottom row, >= 1.
+
+    Returns
+    -------
+    int
+    """
+    return (int(base) - 1) // 3 + 1
 
 
 def heap(base, weight=1.0, lid=0.0, disorder=0.0, disorder_seed=None):
@@ -407,14 +425,14 @@ def heap(base, weight=1.0, lid=0.0, disorder=0.0, disorder_seed=None):
         Geometric disorder in degrees and its seed, as in :func:`slab`.
     """
     base = _positive_int("base", base)
-    depth = (base - 1) // 3 + 1
+    depth = heap_depth(base)
+    V.check_grid(depth, base, "base")
+    disorder_seed = _seed("disorder_seed", disorder_seed)
     mask = np.zeros((depth, base), dtype=bool)
     for z in range(depth):
         k = depth - 1 - z
         mask[z, 2 * k : 2 * k + base - 3 * k] = True
-    lid = float(lid)
-    if not math.isfinite(lid):
-        raise InvalidParameterError(f"lid charge must be finite, got {lid!r}")
+    lid = V.check_real("lid", lid, 0.0, MAX_CHARGE)
     params = {"base": base, "lid": lid}
     th1, th2 = disorder_angles((depth, base), disorder, disorder_seed)
     if disorder:

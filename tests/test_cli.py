@@ -48,8 +48,8 @@ def test_tampered_copy_fails_check(tmp_path, capsys):
 @pytest.mark.parametrize(
     "argv, match",
     [
-        (["--mu", "1.8"], "mu = 1.8 is outside"),
-        (["--mu", "0.2", "--bias", "2"], "bias b = 2.0"),
+        (["--mu", "1.8"], "--mu must be a finite number in [0, 1.73205), got 1.8"),
+        (["--mu", "0.2", "--bias", "2"], "--bias must be a finite number in (-2, 2), got 2"),
         (["--mu", "0.2", "--width", "0"], "width must be an integer >= 1"),
         (["--mu", "0.2", "--lid", "nan"], "finite"),
         (["--mu", "nan"], "finite"),

@@ -68,9 +68,9 @@ def test_layer_load_and_overload():
         (lambda: gl.slab(15, -3), "depth must be an integer >= 1"),
         (lambda: gl.slab(2.5, 3), "width must be an integer"),
         (lambda: gl.slab(15, 10, lid=float("nan")), "finite"),
-        (lambda: gl.slab(15, 10, lid=-1.0), ">= 0"),
+        (lambda: gl.slab(15, 10, lid=-1.0), r"lid must be a finite number in \[0, "),
         (lambda: gl.slab(15, 10, weight=float("nan")), "weight"),
-        (lambda: gl.slab(15, 10, overload=(20, 1.0)), "overload bead 20"),
+        (lambda: gl.slab(15, 10, overload=(20, 1.0)), r"overload bead i must be a top bead in 0\.\.14 .*got 20"),
         (lambda: gl.heap(0), "base must be an integer >= 1"),
     ],
 )

@@ -8,20 +8,21 @@ Example (the paper's Fig. 4/7 set-up at a small size)::
 Interrupt it (Ctrl-C, SIGTERM, or a kill) and run the same command with
 ``--resume``: it continues from the last checkpoint to the same final result.
 ``granlp ensemble --summary FILE`` prints the summary of a saved result.
-
-The sampler's own options (``--sampler NAME`` then, e.g., ``--schedule``) are added
-in a second phase, as for ``granlp sample``.
 """
 
-import argparse
 import json
+import math
 import os
 import signal
 import sys
 
-from ..errors import GranlpError
+from ..errors import BuilderStalledError, GranlpError, InvalidParameterError
+from ..options import Option
+from .. import validation as V
+from ._common import add_options, add_problem_arguments, option_values, problem_from_args
+from ._samplers import add_sampler_arguments, sampler_from_args, stalled_message
 
-__all__ = ["register", "add_arguments", "run_from_args", "main", "DEFAULT_OBSERVABLES"]
+__all__ = ["register", "run_from_args", "main", "print_summary", "DEFAULT_OBSERVABLES", "ENSEMBLE"]
 
 #: Observables computed when ``--observables`` is not given, by set-up.
 DEFAULT_OBSERVABLES = {
@@ -30,98 +31,142 @@ DEFAULT_OBSERVABLES = {
     "heap": ("heap", "stress"),
 }
 
+#: Options of ``granlp ensemble`` besides the piling, the sampler's and the observables'.
+ENSEMBLE = (
+    Option("count", int, None, "number of networks", unit="networks", low=1, none="required unless --summary"),
+    Option("seed", int, None, "root seed", low=0, none="fresh entropy, recorded"),
+    Option("workers", int, None, "local worker processes (the result does not depend on them)", unit="processes",
+           low=1, none="all cores"),
+    Option("chunk_size", int, None, "networks per chunk", unit="networks", low=1, none="from --count only"),
+    Option("checkpoint_every", float, 30.0, "seconds between checkpoints (0: after every chunk)", unit="s",
+           low=0.0, high=1e9),
+)
+#: Options of the observables.
+OBSERVABLE_OPTIONS = (
+    Option("groups", int, 20, "jackknife groups", unit="groups", low=2),
+    Option("beta_cut", float, 0.1, "cut |Q1-Q2|/(Q1+Q2) above which a bead enters beta", low=0.0, high=1.0,
+           high_open=True),
+)
 
-def add_arguments(parser, sampler=None):
-    """Add the ensemble options (and the options of ``sampler``, if given)."""
-    from . import add_problem_arguments
 
-    parser.add_argument("--sampler", default="sequential", help="sequential, lp-vertex, exact, uniform, qmodel")
-    add_problem_arguments(parser)
-    e = parser.add_argument_group("ensemble")
-    e.add_argument("--count", type=int, default=None, help="number of networks (required unless --summary)")
-    e.add_argument("--seed", type=int, default=None, help="root seed (default: fresh entropy, recorded)")
-    e.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores; does not change the result)")
+def register(sub):
+    """Add ``ensemble`` to the sub-parsers ``sub``."""
+    p = sub.add_parser("ensemble", help="run an ensemble and accumulate the paper's observables (checkpoint, --resume)",
+                       description=" ".join(__doc__.split("\n\n")[0].split()).replace("``", ""))
+    add_sampler_arguments(p)
+    add_problem_arguments(p)
+    e = p.add_argument_group("ensemble")
+    add_options(e, ENSEMBLE)
     e.add_argument("--scheduler", default=None, help="address of a dask.distributed scheduler to run on instead")
-    e.add_argument("--chunk-size", type=int, default=None, help="networks per chunk (default: from --count only)")
-    e.add_argument("--observables", default=None,
-                   help="comma-separated: f, sigma, pi, beta, response, heap, stress, contacts (default: by geometry)")
-    e.add_argument("--groups", type=int, default=20, help="jackknife groups (default 20)")
-    e.add_argument("--depth-range", nargs="+", default=["bottom-half"], metavar="Z",
-                   help="layers for f, pi, beta: 'bottom-half' (default), 'all', one layer, or Z_MIN Z_MAX")
-    e.add_argument("--beta-cut", type=float, default=0.1, help="|Q1-Q2|/(Q1+Q2) cut for beta (default 0.1)")
-    e.add_argument("--tail-window", nargs=2, default=["1.5", "auto"], metavar=("F_LO", "F_HI"),
-                   help="f window of the tail fit (default 1.5 auto: up to the last bin with 25 counts)")
-    e.add_argument("--out", default=None, help="result file (a .npz archive, docs/file-format.md; also the checkpoint while running)")
-    e.add_argument("--checkpoint-every", type=float, default=30.0, help="seconds between checkpoints (default 30; 0: every chunk)")
+    e.add_argument("--out", default=None,
+                   help="result file (a .npz archive, docs/file-format.md; also the checkpoint while running)")
     e.add_argument("--resume", action="store_true", help="continue the run saved in --out")
     e.add_argument("--summary", default=None, metavar="FILE", help="print the summary of a saved result and exit")
     e.add_argument("--json", default=None, metavar="FILE", help="also write the summary as JSON")
-    e.add_argument("--progress", dest="progress", action="store_true", default=None, help="progress bar (default: on a terminal)")
-    e.add_argument("--no-progress", dest="progress", action="store_false")
-    if sampler is not None:
-        from ..samplers import get_sampler
-
-        get_sampler(sampler).add_arguments(parser)
-    parser.set_defaults(func=run_from_args)
-    return parser
-
-
-def register(subparsers, sampler=None):
-    """Add the ``ensemble`` sub-command to ``granlp``'s sub-parsers.
-
-    The sampler's own options need its name before parsing: :func:`granlp.cli.main`
-    finds it on the command line and passes it as ``sampler``.
-    """
-    p = subparsers.add_parser("ensemble", help="run an ensemble and accumulate the paper's observables (checkpoint, --resume)",
-                              description=__doc__.split("\n\n")[0])
-    try:
-        add_arguments(p, sampler)
-    except ValueError:
-        add_arguments(p, None)  # unknown sampler: reported when the command runs
+    e.add_argument("--progress", dest="progress", action="store_true", default=None,
+                   help="progress bar (default: on a terminal)")
+    e.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
+    o = p.add_argument_group("observables")
+    o.add_argument("--observables", default=None,
+                   help="comma-separated: f, sigma, pi, beta, response, heap, stress, contacts (default: f, sigma, "
+                        "pi, beta, stress, contacts on a slab; response with --overload; heap, stress on a heap)")
+    add_options(o, OBSERVABLE_OPTIONS)
+    o.add_argument("--depth-range", nargs="+", default=None, metavar="Z",
+                   help="layers for f, pi, beta: bottom-half (default), all, one layer Z, or Z_MIN Z_MAX "
+                        "(0 is the top layer)")
+    o.add_argument("--tail-window", nargs=2, default=None, metavar=("F_LO", "F_HI"),
+                   help="f window of the tail fit, F_LO >= 0 and F_HI > F_LO or auto (default 1.5 auto: up to the "
+                        "last bin with 25 counts)")
+    p.set_defaults(func=run_from_args)
     return p
 
 
-def _depth_spec(tokens):
+def _layer(token, depth):
+    try:
+        z = int(token)
+    except ValueError:
+        raise InvalidParameterError("--depth-range takes bottom-half, all, one layer Z or Z_MIN Z_MAX (integers), "
+                                    f"got {token!r}") from None
+    return V.check_index("--depth-range", z, depth, "layer")
+
+
+def _depth_spec(tokens, depth):
+    if tokens is None:
+        return "bottom-half"
     if len(tokens) == 1:
         t = tokens[0]
-        return t if t in ("bottom-half", "all") else int(t)
+        return t if t in ("bottom-half", "all") else _layer(t, depth)
     if len(tokens) == 2:
-        return (int(tokens[0]), int(tokens[1]))
-    raise GranlpError("--depth-range takes 'bottom-half', 'all', one layer or two layers")
+        lo, hi = _layer(tokens[0], depth), _layer(tokens[1], depth)
+        if hi < lo:
+            raise InvalidParameterError(f"--depth-range Z_MIN Z_MAX needs Z_MIN <= Z_MAX, got {lo} {hi}")
+        return (lo, hi)
+    raise InvalidParameterError("--depth-range takes bottom-half, all, one layer Z or Z_MIN Z_MAX")
 
 
 def _observables(args, problem):
     from ..observables import OBSERVABLES
 
     g = problem.geometry
-    if args.observables:
+    overloaded = "overload" in g.params
+    if args.observables is not None:
         names = [s.strip() for s in args.observables.split(",") if s.strip()]
+        if not names:
+            raise InvalidParameterError(f"--observables names no observable (got {args.observables!r}); "
+                                        f"choose from {', '.join(OBSERVABLES)}")
     else:
-        key = "heap" if g.kind == "heap" else ("overload" if "overload" in g.params else "slab")
+        key = "heap" if g.kind == "heap" else ("overload" if overloaded else "slab")
         names = list(DEFAULT_OBSERVABLES[key])
-    depth = _depth_spec(args.depth_range)
+    v = option_values(args, OBSERVABLE_OPTIONS)
+    depth = _depth_spec(args.depth_range, problem.shape[0])
     obs = {}
     for n in names:
         if n not in OBSERVABLES:
-            raise GranlpError(f"unknown observable {n!r}; choose from {', '.join(OBSERVABLES)}")
-        kw = {"groups": args.groups}
+            raise InvalidParameterError(f"--observables: unknown observable {n!r}; choose from {', '.join(OBSERVABLES)}")
+        kw = {"groups": v["groups"]}
         if n in ("f", "pi", "beta"):
             kw["depth"] = depth
         if n == "beta":
-            kw["cut"] = args.beta_cut
+            kw["cut"] = v["beta_cut"]
         if n == "heap" and g.kind != "heap":
-            raise GranlpError("the heap observable needs --geometry heap")
+            raise InvalidParameterError("--observables heap needs --geometry heap")
+        if n == "response" and not overloaded:
+            raise InvalidParameterError("--observables response measures the response to a localized overload: "
+                                        "give --overload I DC0 (the paper's set-up also has --weight 0)")
         obs[n] = OBSERVABLES[n](**kw)
     return obs
 
 
 def _tail_window(args):
+    if args.tail_window is None:
+        return (1.5, None)
     lo, hi = args.tail_window
-    return (float(lo), None if hi in ("auto", "none", "None") else float(hi))
+    try:
+        lo = float(lo)
+    except ValueError:
+        raise InvalidParameterError(f"--tail-window F_LO F_HI: F_LO must be a number, got {lo!r}") from None
+    lo = V.check_real("--tail-window F_LO", lo, 0.0)
+    if hi in ("auto", "none", "None"):
+        return (lo, None)
+    try:
+        hi = float(hi)
+    except ValueError:
+        raise InvalidParameterError(f"--tail-window F_LO F_HI: F_HI must be a number or auto, got {hi!r}") from None
+    if not math.isfinite(hi) or hi <= lo:
+        raise InvalidParameterError(f"--tail-window F_LO F_HI needs a finite F_HI > F_LO, got {lo:g} {hi:g}")
+    return (lo, hi)
 
 
 def print_summary(summary, file=None):
-    """Print a summary dict as aligned ``key = value`` lines."""
+    """Print a summary dict as aligned ``key = value`` lines.
+
+    Parameters
+    ----------
+    summary : dict
+        ``{name: value}``, errors as ``{name}_err``.
+    file : file-like, optional
+        Default ``sys.stdout``.
+    """
     file = file or sys.stdout
     keys = [k for k in summary if not k.endswith("_err")]
     for k in keys:
@@ -143,43 +188,29 @@ def _write_json(path, summary):
         fh.write("\n")
 
 
-def _fill_sampler_defaults(cls, args):
-    """Give the sampler's own options their defaults when they were not parsed (the
-    sub-command was built without knowing the sampler, e.g. ``granlp.cli.main(argv)``
-    called from Python)."""
-    p = argparse.ArgumentParser(add_help=False)
-    cls.add_arguments(p)
-    for k, v in vars(p.parse_args([])).items():
-        if not hasattr(args, k):
-            setattr(args, k, v)
-
-
 def run_from_args(args):
     """Run the ``ensemble`` command; returns the exit code."""
-    from . import problem_from_args
-    from ..samplers import get_sampler
     from ..ensemble.runner import load_result, run_ensemble
 
+    tail = _tail_window(args)
     if args.summary:
         res = load_result(args.summary)
-        s = res.summary(tail_window=_tail_window(args))
+        s = res.summary(tail_window=tail)
         print(f"{args.summary}: {res.count}/{res.requested} networks")
         print_summary(s)
         if args.json:
             _write_json(args.json, s)
         return 0
-    if args.count is None or args.count < 1:
-        raise GranlpError("--count N (>= 1) is required")
+    v = option_values(args, ENSEMBLE)
+    if v["count"] is None:
+        raise InvalidParameterError("--count N (>= 1) is required")
     if args.out is None:
-        raise GranlpError("--out FILE is required (it holds the result and the checkpoint)")
+        raise InvalidParameterError("--out FILE is required (it holds the result and the checkpoint)")
     if args.resume and not os.path.exists(args.out):
         print(f"granlp: note: {args.out} does not exist yet; starting afresh", file=sys.stderr)
     if not args.resume and os.path.exists(args.out):
         raise GranlpError(f"{args.out} exists: pass --resume to continue that run, or choose another --out")
-    problem = problem_from_args(args)
-    cls = get_sampler(args.sampler)
-    _fill_sampler_defaults(cls, args)
-    sampler = cls.from_args(problem, args)
+    sampler, problem = sampler_from_args(args, problem_from_args)
     obs = _observables(args, problem)
     progress = args.progress if args.progress is not None else sys.stderr.isatty()
     executor = None
@@ -196,21 +227,23 @@ def run_from_args(args):
 
     old = signal.signal(signal.SIGTERM, on_term)
     try:
-        res = run_ensemble(sampler, obs, args.count, seed=args.seed, executor=executor, workers=args.workers,
-                           chunk_size=args.chunk_size, checkpoint=args.out, checkpoint_every=args.checkpoint_every,
+        res = run_ensemble(sampler, obs, v["count"], seed=v["seed"], executor=executor, workers=v["workers"],
+                           chunk_size=v["chunk_size"], checkpoint=args.out, checkpoint_every=v["checkpoint_every"],
                            resume=args.resume, progress=progress)
+    except BuilderStalledError as e:
+        raise GranlpError(stalled_message(e, args, "ensemble")) from None
     except KeyboardInterrupt:
         part = load_result(args.out) if os.path.exists(args.out) else None
         n = part.count if part is not None else 0
-        print(f"granlp: interrupted: {n}/{args.count} networks saved in {args.out}; "
+        print(f"granlp: interrupted: {n}/{v['count']} networks saved in {args.out}; "
               "run the same command with --resume to continue", file=sys.stderr)
         return 130
     finally:
         signal.signal(signal.SIGTERM, old)
         if client is not None:
             client.close()
-    s = res.summary(tail_window=_tail_window(args))
-    print(f"wrote {args.out}: {res.count} {args.sampler} networks of {problem}")
+    s = res.summary(tail_window=tail)
+    print(f"wrote {args.out}: {res.count} {sampler.name} networks of {problem}")
     print_summary(s)
     if args.json:
         _write_json(args.json, s)
@@ -218,11 +251,18 @@ def run_from_args(args):
 
 
 def main(argv=None):
-    """``granlp.cli.ensemble.main(ARGS)``: the same as ``granlp ensemble ARGS``."""
+    """``granlp.cli.ensemble.main(ARGS)``: the same as ``granlp ensemble ARGS``.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit code.
+    """
     from . import main as granlp_main
 
     return granlp_main(["ensemble"] + list(sys.argv[1:] if argv is None else argv))
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

@@ -12,7 +12,9 @@ import numpy as np
 
 from ..check import verify
 from ..network import Networks
+from ..options import validated_init
 from ..problem import Problem
+from ..validation import check_int, check_seed
 
 __all__ = ["Sampler", "seed_sequence", "seed_record"]
 
@@ -23,7 +25,7 @@ def seed_sequence(seed):
         return seed
     if isinstance(seed, np.random.Generator):
         return seed.bit_generator.seed_seq
-    return np.random.SeedSequence(seed)
+    return np.random.SeedSequence(check_seed("seed", seed))
 
 
 def seed_record(ss):
@@ -49,6 +51,16 @@ class Sampler:
     #: which the shared checker verifies.
     model = "vector"
 
+    #: The sampler's options (:class:`granlp.options.Option`): the constructor's
+    #: keywords they name are checked against them, and ``granlp sample`` derives
+    #: its flags and help from them.
+    OPTIONS = ()
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if cls.OPTIONS and "__init__" in cls.__dict__:
+            cls.__init__ = validated_init(cls.__dict__["__init__"], cls.OPTIONS)
+
     def __init__(self, problem):
         if not isinstance(problem, Problem):
             raise TypeError("problem must be a granlp.Problem")
@@ -68,19 +80,6 @@ class Sampler:
     def options(self):
         """The sampler's options (JSON-serialisable), stored in the file's ``info``."""
         return {}
-
-    @classmethod
-    def add_arguments(cls, parser):
-        """Add this sampler's own command-line options to an ``argparse`` parser.
-
-        Called by ``granlp sample --sampler NAME`` after the common options
-        (geometry, contact law, count, seed, output) are known.
-        """
-
-    @classmethod
-    def from_args(cls, problem, args):
-        """Construct the sampler from parsed command-line options."""
-        return cls(problem)
 
     # -- provided -------------------------------------------------------------
     def draw(self, seed=None):
@@ -108,9 +107,8 @@ class Sampler:
         Networks
             One network each (``len == 1``).
         """
-        count = int(count)
-        if count < 0:
-            raise ValueError("count must be >= 0")
+        count = check_int("count", count, 0)
+        start = check_int("start", start, 0)
         root = seed_sequence(seed)
         children = np.random.SeedSequence(root.entropy, spawn_key=root.spawn_key).spawn(start + count)[start:]
         it = children
@@ -123,6 +121,7 @@ class Sampler:
 
     def run(self, count, seed=None, progress=False):
         """All of :meth:`sample` collected into one :class:`Networks`; ``seed`` recorded."""
+        check_int("count", count, 1)
         root = seed_sequence(seed)
         nets = Networks.concatenate(self.sample(count, root, progress=progress))
         nets.seed = seed_record(root)

@@ -113,6 +113,7 @@ from ..equations import p_interval_k, p_interval_lin, vertex_base, vertex_split
 from ..errors import BuilderStalledError, InvalidParameterError, SolverError
 from ..lp.formulation import Formulation
 from ..lp.backends.highs import new_highs
+from ..options import Option
 from ._tvpi import general_window_kernel
 from ._propagate import CERT_EFFORT_FIELDS, DEAD_END, EFFORT_FIELDS, NEED_LP, OK, certify_kernel, window_kernel
 from .base import Sampler
@@ -399,30 +400,24 @@ class ExactSampler(Sampler):
                         np.ascontiguousarray(g.lid, dtype=float), float(g.weight),
                         np.ascontiguousarray(problem.slopes, dtype=float))
 
-    # -- command line -------------------------------------------------------
-    @classmethod
-    def add_arguments(cls, parser):
-        g = parser.add_argument_group("exact sampler")
-        g.add_argument("--method", choices=METHODS, default="propagate",
-                       help="conditional interval: exact one-layer window by propagation (default), exact two-layer window "
-                            "by certificates (certify), or LP over --lp-window layers")
-        g.add_argument("--window", type=int, default=1, help="propagation window K in layers (default 1, exact for one layer)")
-        g.add_argument("--lp-window", type=int, default=None,
-                       help="layers of the LP of --method lp (default: the whole remaining network)")
-        g.add_argument("--fallback", choices=FALLBACKS, default=None,
-                       help="on a dead end: reject the first draw outside its whole-network interval (exact, default with "
-                            "--method propagate: the exact measure), redraw the layer above with the exact two-layer "
-                            "window (certify, default with --method certify), by LP over --fallback-window layers, "
-                            "by propagation (redraw, changes the measure), or raise")
-        g.add_argument("--fallback-window", type=int, default=2, help="layers of the fallback LP (default 2)")
-        g.add_argument("--max-redraws", type=int, default=50, help="--fallback redraw: tries per dead-end layer before the LP")
-        g.add_argument("--max-fallbacks", type=int, default=10000, help="fallback budget per network")
-
-    @classmethod
-    def from_args(cls, problem, args):
-        return cls(problem, method=args.method, window=args.window, lp_window=args.lp_window,
-                   fallback=args.fallback, fallback_window=args.fallback_window,
-                   max_fallbacks=args.max_fallbacks, max_redraws=args.max_redraws)
+    OPTIONS = (
+        Option("method", str, "propagate", "conditional interval: exact one-layer window by propagation, exact "
+               "two-layer window by certificates (certify), or LP over --lp-window layers", choices=METHODS),
+        Option("window", int, 1, "propagation window K (1: exact for one layer)", unit="layers", low=1),
+        Option("lp_window", int, None, "layers of the LP of --method lp", unit="layers", low=1,
+               none="the whole remaining network"),
+        Option("fallback", str, None, "on a dead end: reject the first draw outside its whole-network interval "
+               "(exact: the exact measure), redraw the layer above with the exact two-layer window (certify), by LP "
+               "over --fallback-window layers, by propagation (redraw, changes the measure), or raise",
+               choices=FALLBACKS, none="exact with --method propagate, certify otherwise"),
+        Option("fallback_window", int, 2, "layers of the fallback LP", unit="layers", low=1),
+        Option("max_redraws", int, 50, "--fallback redraw: tries per dead-end layer before the LP", unit="redraws",
+               low=0),
+        Option("max_fallbacks", int, 10000, "fallback budget per network", unit="fallbacks", low=0),
+        Option("max_sweeps", int, 30, "cap on the row-propagation sweeps per call (window >= 2)", low=1, cli=False),
+        Option("rtol", float, 1e-12, "relative tolerance of the propagation", low=0.0, high=1e-3, low_open=True,
+               high_open=True, cli=False),
+    )
 
     def options(self):
         return {"method": self.method, "window": self.window, "lp_window": self.lp_window,

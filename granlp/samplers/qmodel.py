@@ -31,6 +31,7 @@ import numpy as np
 
 from ..errors import InvalidParameterError
 from ..network import cascade
+from ..options import Option
 from .base import Sampler
 
 __all__ = ["QModelSampler", "qmodel_network"]
@@ -99,15 +100,10 @@ class QModelSampler(Sampler):
             return {"distribution": getattr(self.distribution, "__name__", repr(self.distribution))}
         return {"distribution": "uniform", "q_min": 1.0 - self.q_max, "q_max": self.q_max}
 
-    @classmethod
-    def add_arguments(cls, parser):
-        g = parser.add_argument_group("q-model")
-        g.add_argument("--q-max", type=float, default=1.0,
-                       help="fractions q uniform in [1 - q_max, q_max] (default 1: uniform in [0, 1])")
-
-    @classmethod
-    def from_args(cls, problem, args):
-        return cls(problem, q_max=args.q_max)
+    OPTIONS = (
+        Option("q_max", float, 1.0, "fractions q uniform in [1 - q_max, q_max] (1: uniform in [0, 1])",
+               low=0.5, high=1.0),
+    )
 
     def fractions(self, rng):
         """Draw the fractions ``q`` of every grid site, shape ``(depth, width)``."""

@@ -76,6 +76,7 @@ import numpy as np
 from .. import _kernels as K
 from ..equations import vertex_split
 from ..errors import BuilderStalledError, InvalidParameterError
+from ..options import Option
 from .base import Sampler
 
 __all__ = ["SequentialBuilder", "SCHEDULES"]
@@ -285,21 +286,17 @@ class SequentialBuilder(Sampler):
         self.local_reset = bool(local_reset)
         self._lattice = K.lattice(problem, compact=problem.regular)
 
-    @classmethod
-    def add_arguments(cls, parser):
-        g = parser.add_argument_group("sequential builder")
-        g.add_argument("--schedule", choices=SCHEDULES, default="cone", help="backtracking schedule (default cone)")
-        g.add_argument("--k-start", type=int, default=1, help="layers moved back at a bead's first failure")
-        g.add_argument("--fails-per-step", type=int, default=8, help="failures of a bead before its step back grows by one layer")
-        g.add_argument("--k-max", type=int, default=None, help="cap on the layers moved back (default: none)")
-        g.add_argument("--max-draws", type=int, default=None, help="draw budget per network (default 2000 per bead)")
-        g.add_argument("--global-counter", action="store_true",
-                       help="one failure counter reset at a new maximum depth, instead of one per bead")
-
-    @classmethod
-    def from_args(cls, problem, args):
-        return cls(problem, schedule=args.schedule, k_start=args.k_start, fails_per_step=args.fails_per_step,
-                   k_max=args.k_max, max_draws=args.max_draws, local_reset=not args.global_counter)
+    OPTIONS = (
+        Option("schedule", str, "cone", "backtracking schedule", choices=SCHEDULES),
+        Option("k_start", int, 1, "layers moved back at a bead's first failure", unit="layers", low=1),
+        Option("fails_per_step", int, 8, "failures of a bead before its step back grows by one layer",
+               unit="failures", low=1),
+        Option("k_max", int, None, "cap on the layers moved back", unit="layers", low=1, none="no cap"),
+        Option("max_draws", int, None, "budget of draws plus failures per network", unit="draws", low=1,
+               none="2000 per bead"),
+        Option("local_reset", bool, True, "one failure counter reset at a new maximum depth, instead of one per bead",
+               flag="--global-counter"),
+    )
 
     def options(self):
         return {

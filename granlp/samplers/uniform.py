@@ -164,6 +164,7 @@ from ..equations import N_VCOEF, TAN, vertex_coefficients
 from ..errors import BuilderStalledError, InvalidParameterError
 from ..check import verify
 from ..network import Networks, cascade
+from ..options import Option
 from . import _hitrun as H
 from .base import Sampler, seed_record, seed_sequence
 
@@ -361,26 +362,22 @@ class UniformSampler(Sampler):
                 "scaling": self.scaling, "start": self.start, "refresh": self.refresh,
                 "beads": self.beads, "f_bins": list(self.f_bins)}
 
-    @classmethod
-    def add_arguments(cls, parser):
-        g = parser.add_argument_group("uniform sampler (hit-and-run)")
-        g.add_argument("--chains", type=int, default=4, help="independent chains (default 4)")
-        g.add_argument("--thin", type=int, default=None, help="steps between stored networks (default: number of beads)")
-        g.add_argument("--burn-in", type=int, default=None, help="steps discarded per chain (default 100 x thin)")
-        g.add_argument("--direction", choices=tuple(DIRECTIONS), default="coordinate",
-                       help="coordinate hit-and-run (default), full-direction hit-and-run, or a mixture")
-        g.add_argument("--scaling", choices=("layer", "none"), default="layer",
-                       help="rescale full directions by the layer's mean charge (default layer)")
-        g.add_argument("--start", choices=STARTS, default="auto",
-                       help="starting points: near sequential-builder networks, the frictionless network, an LP "
-                            "centre, or the first of these that is strictly inside (auto, default)")
-        g.add_argument("--compensation", type=float, default=DEFAULT_COMPENSATION,
-                       help="shear lambda of the coordinates, dp = du + lambda dC (default 1/(2 tan 60); 0: plain p)")
-
-    @classmethod
-    def from_args(cls, problem, args):
-        return cls(problem, chains=args.chains, thin=args.thin, burn_in=args.burn_in, direction=args.direction,
-                   scaling=args.scaling, start=args.start, compensation=args.compensation)
+    OPTIONS = (
+        Option("chains", int, 4, "independent chains", unit="chains", low=1),
+        Option("thin", int, None, "steps between stored networks", unit="steps", low=1, none="the number of beads"),
+        Option("burn_in", int, None, "steps discarded per chain", unit="steps", low=0, none="100 x thin"),
+        Option("direction", str, "coordinate", "coordinate hit-and-run, full-direction hit-and-run (hitrun), "
+               "or a mixture", choices=tuple(DIRECTIONS)),
+        Option("scaling", str, "layer", "rescale full directions by the layer's mean charge (layer) or not (none)",
+               choices=("layer", "none")),
+        Option("start", str, "auto", "starting points: near sequential-builder networks, the frictionless network, "
+               "an LP centre, or the first of these that is strictly inside (auto)", choices=STARTS),
+        Option("compensation", float, DEFAULT_COMPENSATION, "shear lambda of the coordinates, dp = du + lambda dC "
+               "(1/(2 tan 60) by default; 0: plain p)"),
+        Option("refresh", int, None, "steps between recomputations of the forces from p", unit="steps", low=1,
+               none="10 x the number of beads", cli=False),
+        Option("rhat_warn", float, 1.01, "largest R-hat without a warning", low=1.0, cli=False),
+    )
 
     # -- machinery ------------------------------------------------------------------
     def forces(self, p):

@@ -37,6 +37,7 @@ import time
 import numpy as np
 
 from ..errors import InvalidParameterError
+from ..options import Option
 from .base import Sampler
 
 __all__ = ["VertexSampler", "OBJECTIVES", "duplicate_vertices"]
@@ -150,24 +151,17 @@ class VertexSampler(Sampler):
         return {"backend": self.backend, "objective": self.objective, "method": self.method,
                 "time_limit": self.time_limit}
 
-    @classmethod
-    def add_arguments(cls, parser):
-        g = parser.add_argument_group("LP vertex sampler")
-        g.add_argument("--backend", choices=("highs", "clarabel", "cvxpy"), default="clarabel",
-                       help="LP backend: clarabel (direct API, interior point purified into the exact vertex; "
-                            "default, ~25x faster than HiGHS at 15 x 1000), highs (IPM + crossover) or "
-                            "cvxpy (Clarabel through cvxpy)")
-        g.add_argument("--objective", choices=OBJECTIVES, default="p",
-                       help="random objective: p (Gaussian on p / <C(z)>, default), all (Gaussian on every "
-                            "variable / <C(z)>), p-raw (Gaussian on p, physical units)")
-        g.add_argument("--method", choices=("ipm", "simplex", "primal"), default=None,
-                   help="HiGHS method: ipm (+ crossover, default), simplex (dual), primal (warm after objective changes)")
-        g.add_argument("--time-limit", type=float, default=None, help="seconds per LP solve (default none)")
-
-    @classmethod
-    def from_args(cls, problem, args):
-        return cls(problem, backend=args.backend, objective=args.objective, method=args.method,
-                   time_limit=args.time_limit)
+    OPTIONS = (
+        Option("backend", str, "clarabel", "LP backend: clarabel (direct API, interior point purified into the exact "
+               "vertex; ~25x faster than HiGHS at 15 x 1000), highs (IPM + crossover) or cvxpy (Clarabel through "
+               "cvxpy)", choices=("highs", "clarabel", "cvxpy")),
+        Option("objective", str, "p", "random objective: p (Gaussian on p / <C(z)>), all (Gaussian on every "
+               "variable / <C(z)>), p-raw (Gaussian on p, physical units)", choices=OBJECTIVES),
+        Option("method", str, None, "HiGHS method: ipm (+ crossover), simplex (dual), primal (warm after objective "
+               "changes)", choices=("ipm", "simplex", "primal"), none="ipm"),
+        Option("time_limit", float, None, "time limit per LP solve", unit="s", low=0.0, low_open=True,
+               none="no limit"),
+    )
 
 
 def _hash63(signature):
