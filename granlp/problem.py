@@ -85,7 +85,34 @@ class Problem:
 
     @classmethod
     def create(cls, geometry, mu, bias=0.0):
-        """Shortcut: ``Problem(geometry, ContactLaw(mu, bias))``."""
+        """Shortcut: ``Problem(geometry, ContactLaw(mu, bias))``.
+
+        Parameters
+        ----------
+        geometry : Geometry
+            From :func:`granlp.slab` or :func:`granlp.heap`.
+        mu : float
+            Friction coefficient, ``0 <= mu < tan 60 = 1.732`` (dimensionless).
+        bias : float, optional
+            Friction bias ``b`` of eq. (12), ``-2 < b < 2`` (default 0).
+
+        Returns
+        -------
+        Problem
+
+        Raises
+        ------
+        InvalidParameterError
+            ``mu`` or ``bias`` out of range, NaN, infinite or not a real number
+            (``True`` is not a number here), or ``mu >= tan(theta)`` on a contact.
+
+        Examples
+        --------
+        >>> import granlp as gl
+        >>> p = gl.Problem.create(gl.slab(15, 100), 0.4)
+        >>> p.shape
+        (100, 15)
+        """
         return cls(geometry, ContactLaw(mu, bias))
 
     @property
