@@ -130,13 +130,19 @@ def plot_f_map(networks, ax=None, vmax=None, cmap="Greys", colorbar=True, rows=N
     ax.set_xlabel("x from the centre (bead diameters)" if g.kind == "heap" else "x (bead diameters)")
     ax.set_ylabel("depth z (layers)")
     if title is True:
-        ax.set_title(f"f = C/<C(z)>, {networks.sampler}, mu = {networks.law.mu:g}, b = {networks.law.bias:g}",
-                     fontsize=10)
+        ax.set_title(f"f = C/<C(z)>, {networks.sampler}, {_law_text(networks)}", fontsize=10)
     elif title:
         ax.set_title(str(title), fontsize=10)
     if colorbar:
         _colorbar(ax, discs)
     return ax
+
+
+def _law_text(networks):
+    """The contact law, or that there is none (the scalar q-model has no friction)."""
+    if getattr(networks, "model", "vector") == "scalar":
+        return "scalar model (no contact law)"
+    return f"mu = {networks.law.mu:g}, b = {networks.law.bias:g}"
 
 
 def _colorbar(ax, mappable, label="f"):
@@ -251,7 +257,7 @@ def f_map_figure(networks, index=0, rows=None, panels=None, vmax=None, cmap="Gre
     cax = last.inset_axes([1.0 + min(frac, 0.3), 0.0, frac, 1.0])
     fig.colorbar(last.collections[-1], cax=cax, label="f = C/<C(z)>")
     if title is None:
-        title = (f"f = C/<C(z)> of one {networks.sampler} network: {networks.problem.describe()}"
+        title = (f"f = C/<C(z)> of one {networks.sampler} network: {g.describe()}, {_law_text(networks)}"
                  + (f", layers {z0}-{z1 - 1}" if (z0, z1) != (0, g.depth) else ""))
     import textwrap
 

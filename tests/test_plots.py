@@ -130,3 +130,13 @@ def test_networks_api_conventions(slab_networks):
     sxx, szz, sxz = st
     assert sxx is st.sxx and np.array_equal(st[1], szz)
     assert nets.problem.geometry is nets.geometry and nets.problem.law is nets.law
+
+
+def test_qmodel_map_names_no_friction(slab_problem):
+    nets = gl.QModelSampler(slab_problem).run(1, seed=2)
+    fig = f_map_figure(nets)
+    assert "mu =" not in fig._suptitle.get_text() and "scalar model" in fig._suptitle.get_text()
+    plt.close(fig)
+    ax = plot_f_map(nets)
+    assert "mu =" not in ax.get_title()
+    plt.close(ax.figure)
