@@ -33,10 +33,12 @@ class ParameterTypeError(InvalidParameterError, TypeError):
 class NetworkViolationError(GranlpError):
     """A force network violates equilibrium or the contact law.
 
-    Attributes
+    Parameters
     ----------
-    report : granlp.check.CheckReport
-        The checker's full report.
+    message : str
+        The checker's one-line verdict.
+    report : granlp.check.CheckReport, optional
+        The checker's full report (also the attribute ``report``).
     """
 
     def __init__(self, message, report=None):
@@ -49,7 +51,15 @@ class NetworkFileError(GranlpError):
 
 
 class BuilderStalledError(GranlpError):
-    """The sequential builder exhausted its draw budget before finishing a network."""
+    """The sequential builder exhausted its draw budget before finishing a network.
+
+    Parameters
+    ----------
+    message : str
+        What stalled, and what to try.
+    effort : dict, optional
+        The builder's cost record so far (also the attribute ``effort``).
+    """
 
     def __init__(self, message, effort=None):
         super().__init__(message)
@@ -57,7 +67,15 @@ class BuilderStalledError(GranlpError):
 
 
 class SolverError(GranlpError):
-    """An LP backend failed (time limit, numerical trouble, missing package)."""
+    """An LP backend failed (time limit, numerical trouble, missing package).
+
+    Parameters
+    ----------
+    message : str
+        What failed.
+    raw_status : str, optional
+        The backend's own status (also the attribute ``raw_status``).
+    """
 
     def __init__(self, message, raw_status=None):
         super().__init__(message)

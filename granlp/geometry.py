@@ -238,12 +238,24 @@ class Geometry:
         return got
 
     def x(self):
-        """Horizontal positions ``x = i + z/2`` (bead diameters), shape (depth, width)."""
+        """Horizontal positions ``x = i + z/2`` (bead diameters), shape (depth, width).
+
+        Returns
+        -------
+        numpy.ndarray, shape (depth, width)
+            Bead diameters.
+        """
         z, i = np.indices(self.mask.shape)
         return i + 0.5 * z
 
     def height(self):
-        """Vertical position of each row above the bottom row, ``(depth-1-z) sin 60``."""
+        """Vertical position of each row above the bottom row, ``(depth-1-z) sin 60``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (depth,)
+            Bead diameters.
+        """
         z = np.arange(self.depth)
         return (self.depth - 1 - z) * math.sin(math.pi / 3)
 
@@ -252,6 +264,11 @@ class Geometry:
 
         Lid plus the weight of all beads down to and including the layer: the
         invariant "total weight reaches the floor".
+
+        Returns
+        -------
+        numpy.ndarray, shape (depth,)
+            Units of the bead weight.
         """
         return self.lid.sum() + self.weight * np.cumsum(self.mask.sum(axis=1))
 
@@ -423,6 +440,11 @@ def heap(base, weight=1.0, lid=0.0, disorder=0.0, disorder_seed=None):
         Charge pressed on the top row's beads (0: free surface).
     disorder, disorder_seed : float, int, optional
         Geometric disorder in degrees and its seed, as in :func:`slab`.
+
+    Returns
+    -------
+    Geometry
+        ``kind == "heap"``, not cyclic, with its ``mask``.
     """
     base = _positive_int("base", base)
     depth = heap_depth(base)

@@ -75,6 +75,11 @@ class Problem:
         """Raise :class:`~granlp.InvalidParameterError` unless the lattice is regular.
 
         For the parts of granlp that still assume ``q1, q2`` independent of ``p``.
+
+        Parameters
+        ----------
+        what : str
+            What needs the regular lattice (named in the message).
         """
         if not self.regular:
             from .errors import InvalidParameterError
@@ -122,6 +127,7 @@ class Problem:
 
     @property
     def n_beads(self):
+        """Number of beads of the piling (int)."""
         return self.geometry.n_beads
 
     def __repr__(self):
@@ -141,6 +147,17 @@ class Problem:
         return f"{self.geometry.describe()}, mu = {self.law.mu:g}, b = {self.law.bias:g}"
 
     def zeros(self, n=None):
-        """Zero arrays of the network's shape, ``(depth, width)`` or ``(n, depth, width)``."""
+        """Zero arrays of the network's shape, ``(depth, width)`` or ``(n, depth, width)``.
+
+        Parameters
+        ----------
+        n : int, optional
+            Number of networks (default: one, no leading axis).
+
+        Returns
+        -------
+        numpy.ndarray
+            Zeros of shape (depth, width) or (n, depth, width).
+        """
         shape = self.shape if n is None else (n,) + self.shape
         return np.zeros(shape)
