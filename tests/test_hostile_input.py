@@ -457,3 +457,115 @@ def test_checkpoint_roundtrip_and_checksum(tmp_path):
             zf.writestr(n, v)
     with pytest.raises(CheckpointError, match="checksum"):
         load_checkpoint(tmp_path / "e.npz")
+
+
+# -- writers racing, interrupted saves, output paths ------------------------------------
+
+_SAVER = """
+    import sys
+    import numpy as np
+    import granlp as gl
+    from granlp.network import Networks
+    seed, path = int(sys.argv[1]), sys.argv[2]
+    p = gl.Problem.create(gl.slab(15, 400), 0.0)
+    nets = gl.SequentialBuilder(p).run(1, seed=seed)
+    big = Networks.concatenate([nets] * 20)
+    print("ready", flush=True)
+    for _ in range(8):
+        big.save(path)
+"""
+
+
+def test_two_writers_race_each_file_complete(tmp_path):
+    target = tmp_path / "same.npz"
+    procs = [_py(_SAVER, s, target) for s in (1, 2)]
+    for p in procs:
+        assert p.stdout.readline().strip() == "ready"
+    for p in procs:
+        out, err = p.communicate(timeout=600)
+        assert p.returncode == 0, err
+    rep = gl.check(target)
+    assert rep.ok and rep.n_networks == 20
+    assert sorted(os.listdir(tmp_path)) == ["same.npz"]
+
+
+def test_out_is_a_directory_one_line_nothing_left(tmp_path):
+    d = tmp_path / "adir.npz"
+    d.mkdir()
+    rc, out, err = _cli("sample", "--width", 5, "--depth", 8, "--mu", 0.3, "--seed", 1, "--out", d)
+    line = _one_line(out, err)
+    assert rc == 2 and "is a directory" in line
+    assert sorted(os.listdir(tmp_path)) == ["adir.npz"] and not os.listdir(d)
+
+
+@pytest.mark.slow
+def test_two_cli_samplers_race(tmp_path):
+    """Two ``granlp sample --out same.npz`` at once: both complete files, one wins."""
+    res = _cli_many([("sample", "--width", 15, "--depth", 3000, "--count", 3, "--mu", 0.3, "--seed", s, "--out", "same.npz",
+                      "--no-progress") for s in (1, 2)], cwd=tmp_path)
+    for rc, out, err in res:
+        assert rc == 0 or len((out + err).strip().splitlines()) == 1, (out, err)
+    assert any(rc == 0 for rc, _, _ in res)
+    assert gl.check(tmp_path / "same.npz").ok
+    assert leftover_temporaries(tmp_path) == []
+
+
+@pytest.mark.slow
+def test_sigint_during_cli_save_leaves_nothing(tmp_path):
+    argv = ["sample", "--width", 15, "--depth", 3000, "--count", 12, "--mu", 0.0, "--seed", 1, "--out", "big.npz",
+            "--no-progress"]
+    proc = subprocess.Popen([sys.executable, "-m", "granlp.cli", *map(str, argv)], env=ENV, cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    seen = False
+    while proc.poll() is None:
+        if leftover_temporaries(tmp_path):
+            proc.send_signal(signal.SIGINT)
+            seen = True
+            break
+        time.sleep(0.002)
+    out, err = proc.communicate(timeout=600)
+    if not seen:
+        pytest.skip("the save finished before the signal could be sent")
+    assert proc.returncode == 130 and "Traceback" not in err
+    assert os.listdir(tmp_path) == []
+
+
+# -- random damage: check exits 0 or 1, never raises, bounded memory ------------------------
+
+from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def good_bytes(good):
+    return open(good[2], "rb").read()
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_random_damage_check_exits_0_or_1(good_bytes, tmp_path, data):
+    import contextlib
+    import io
+    import tracemalloc
+
+    from granlp.cli import main
+
+    b = bytearray(good_bytes)
+    if data.draw(st.booleans(), label="truncate"):
+        b = b[: data.draw(st.integers(0, len(b) - 1), label="length")]
+    else:
+        for _ in range(data.draw(st.integers(1, 4), label="flips")):
+            j = data.draw(st.integers(0, len(b) - 1), label="byte")
+            b[j] ^= 1 << data.draw(st.integers(0, 7), label="bit")
+    path = tmp_path / "damaged.npz"
+    path.write_bytes(bytes(b))
+    out, err = io.StringIO(), io.StringIO()
+    tracemalloc.start()
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            rc = main(["check", str(path)])
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert rc in (0, 1), (rc, out.getvalue(), err.getvalue())
+    assert len((out.getvalue() + err.getvalue()).strip().splitlines()) == 1
+    assert peak < 32 * 2 ** 20, peak
