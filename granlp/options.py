@@ -58,6 +58,8 @@ class Option:
         ``local_reset=True`` with flag ``--global-counter``).
     cli : bool, optional
         False for options of the Python API only.
+    placeholder : str, optional
+        The value's name in ``--help`` (default: ``name`` in capitals).
     """
 
     name: str
@@ -73,6 +75,7 @@ class Option:
     none: str = None
     flag: str = None
     cli: bool = True
+    placeholder: str = None
 
     def __post_init__(self):
         if self.kind not in _KINDS:
@@ -155,7 +158,7 @@ class Option:
         """The placeholder of the value in ``--help`` (None for flags and choices)."""
         if self.kind in (bool, str):
             return None
-        return self.name.upper()
+        return self.placeholder or self.name.upper()
 
     def help_text(self):
         """The ``--help`` line: what it does, unit, allowed values and default."""

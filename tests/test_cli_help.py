@@ -30,9 +30,8 @@ def sample_help():
 
 def _section(text, name):
     """The block of ``--help`` under the heading of sampler ``name``."""
-    start = text.index(f"--sampler {name}")
-    rest = text[start:].split("\n--sampler ", 1)
-    return rest[0]
+    start = text.index(f"\n--sampler {name}") + 1  # a heading starts a line
+    return text[start:].split("\n--sampler ", 1)[0]
 
 
 @pytest.mark.parametrize("name", list(SAMPLERS))

@@ -86,6 +86,9 @@ ACCEPTED = {
     "qmodel-without-mu": (["sample", "--sampler", "qmodel", "--width", "4", "--depth", "5", "--count", "2",
                            "--seed", "1", "--out", "{tmp}/q.npz"], "{tmp}/q.npz"),
     "qmodel-with-mu-notes-it": (["sample", "--sampler", "qmodel", *SMALL, "--out", "{tmp}/q2.npz"], "{tmp}/q2.npz"),
+    "qmodel-ensemble-without-mu": (["ensemble", "--sampler", "qmodel", "--width", "4", "--depth", "5", "--count", "4",
+                                    "--workers", "1", "--observables", "f", "--no-progress", "--out", "{tmp}/e.npz"],
+                                   "{tmp}/e.npz"),
 }
 
 HEAP_STALL = ["--geometry", "heap", "--base", "31", "--mu", "0.4", "--bias", "1.275"]
@@ -225,6 +228,12 @@ def test_qmodel_needs_no_mu(results):
     nets = gl.load(results["_tmp"] / "qmodel-without-mu" / "q.npz")
     assert nets.sampler == "qmodel" and len(nets) == 2
     assert proc.stderr == ""
+
+
+def test_qmodel_ensemble_needs_no_mu(results):
+    proc = results["qmodel-ensemble-without-mu"]
+    assert proc.returncode == 0, proc.stderr
+    assert "4 qmodel networks" in proc.stdout
 
 
 def test_qmodel_says_mu_plays_no_role(results):

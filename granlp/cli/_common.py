@@ -142,12 +142,12 @@ PILING = (
 #: Options of the contact law (:class:`granlp.ContactLaw`).
 LAW = (
     Option("mu", float, None, "friction coefficient (tan 60 = 1.73205)", low=0.0, high=MU_MAX, high_open=True,
-           none="required, except with --sampler qmodel"),
+           none="required"),
     Option("bias", float, 0.0, "friction bias b of eq. (12)", low=-2.0, high=2.0, low_open=True, high_open=True),
 )
 
 
-def add_problem_arguments(parser, mu_default=None):
+def add_problem_arguments(parser, mu_default=None, sampler=False):
     """Add the piling and contact-law options (groups "piling" and "contact law").
 
     Parameters
@@ -156,6 +156,8 @@ def add_problem_arguments(parser, mu_default=None):
     mu_default : float, optional
         Default of ``--mu`` (``compare``); None: ``--mu`` is required where a
         contact law is needed.
+    sampler : bool
+        Whether the command has ``--sampler`` (the q-model needs no ``--mu``).
     """
     g = parser.add_argument_group("piling")
     add_options(g, PILING[:4])
@@ -164,7 +166,11 @@ def add_problem_arguments(parser, mu_default=None):
                         "(--geometry slab only)")
     add_options(g, PILING[4:])
     c = parser.add_argument_group("contact law")
-    add_options(c, LAW, default_text=None if mu_default is None else {"mu": f"default {mu_default}"})
+    if mu_default is not None:
+        mu_text = f"default {mu_default}"
+    else:
+        mu_text = "required" + (", except with --sampler qmodel" if sampler else "")
+    add_options(c, LAW, default_text={"mu": mu_text})
     parser.set_defaults(mu_default=mu_default)
 
 

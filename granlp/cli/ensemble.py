@@ -54,7 +54,7 @@ def register(sub):
     p = sub.add_parser("ensemble", help="run an ensemble and accumulate the paper's observables (checkpoint, --resume)",
                        description=" ".join(__doc__.split("\n\n")[0].split()).replace("``", ""))
     add_sampler_arguments(p)
-    add_problem_arguments(p)
+    add_problem_arguments(p, sampler=True)
     e = p.add_argument_group("ensemble")
     add_options(e, ENSEMBLE)
     e.add_argument("--scheduler", default=None, help="address of a dask.distributed scheduler to run on instead")

@@ -22,11 +22,13 @@ LP = (
 #: Options of ``granlp feasible`` besides the piling and the LP.
 FEASIBLE = (
     Option("index", int, 0, "network of --fix-from (0 is the first)", low=0),
-    Option("fix_layers", int, 0, "fix the top K layers to those of --fix-from", unit="layers", low=0),
+    Option("fix_layers", int, 0, "fix the top K layers to those of --fix-from", unit="layers", low=0,
+           placeholder="K"),
 )
 #: Options of ``granlp envelope`` besides the piling and the LP.
 ENVELOPE = (
-    Option("row", int, None, "layer z of the envelope (0 is the top)", low=0, none="the bottom row"),
+    Option("row", int, None, "layer z of the envelope (0 is the top)", low=0, none="the bottom row",
+           placeholder="Z"),
 )
 
 

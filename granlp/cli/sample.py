@@ -39,7 +39,7 @@ def register(sub):
                        description="Draw force networks of one piling with one sampler, verify each with the shared "
                                    "checker and write them to a .npz file.")
     add_sampler_arguments(s)
-    add_problem_arguments(s)
+    add_problem_arguments(s, sampler=True)
     g = s.add_argument_group("networks")
     add_options(g, SAMPLE)
     g.add_argument("--out", required=True, help="output .npz file")
