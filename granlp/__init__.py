@@ -6,6 +6,7 @@ README.md and docs/file-format.md for conventions.
 
 from ._version import __version__
 from .check import CheckReport, check, verify
+from .diagnostics import ConvergenceWarning
 from .contact import MU_MAX, ContactLaw
 from .errors import (
     BuilderStalledError,
@@ -56,4 +57,5 @@ __all__ = [
     "NetworkFileError",
     "BuilderStalledError",
     "SolverError",
+    "ConvergenceWarning",
 ]

@@ -13,7 +13,11 @@ Stan and ArviZ use), so that granlp needs no extra dependency:
   rank-normalised draws (``method="bulk"``, the default) or of the raw draws
   (``method="mean"``, the ESS relevant to the Monte Carlo error of a mean);
 - :func:`mcse_mean`: Monte Carlo standard error of the mean, ``sd / sqrt(ESS)``;
-- :func:`summarize`: all of these for several named quantities.
+- :func:`summarize`: all of these for several named quantities (with the tail ESS,
+  ``method="tail"``: the smaller ESS of the indicators of the 5 % and 95 % quantiles);
+- :func:`chain_verdict` and :func:`convergence_verdict`: whether a run's chains
+  converged, as a dict and as one readable line (what the command line and the
+  comparison report print); :class:`ConvergenceWarning` carries that line.
 
 Every function takes draws of one scalar quantity as an array of shape
 ``(n_chains, n_draws)``.
@@ -24,7 +28,18 @@ import math
 import numpy as np
 from scipy import special
 
-__all__ = ["rhat", "ess", "mcse_mean", "autocorrelation", "split_chains", "rank_normalize", "summarize"]
+__all__ = ["rhat", "ess", "mcse_mean", "autocorrelation", "split_chains", "rank_normalize", "summarize",
+           "chain_verdict", "convergence_verdict", "ConvergenceWarning", "RHAT_MAX"]
+
+#: Largest R-hat of a converged run (Vehtari et al. 2021 recommend 1.01).
+RHAT_MAX = 1.01
+
+
+class ConvergenceWarning(UserWarning):
+    """Markov chains whose diagnostics do not pass the R-hat threshold.
+
+    The message is the one-line verdict of :func:`convergence_verdict`.
+    """
 
 
 def _as_chains(x):
@@ -39,14 +54,33 @@ def _as_chains(x):
 
 
 def split_chains(x):
-    """Split each chain in two halves: ``(m, n) -> (2m, n // 2)`` (the middle draw of an odd ``n`` is dropped)."""
+    """Split each chain in two halves: ``(m, n) -> (2m, n // 2)`` (the middle draw of an odd ``n`` is dropped).
+
+    Parameters
+    ----------
+    x : array_like, shape (n_chains, n_draws)
+
+    Returns
+    -------
+    numpy.ndarray, shape (2 n_chains, n_draws // 2)
+    """
     x = _as_chains(x)
     h = x.shape[1] // 2
     return np.concatenate([x[:, :h], x[:, x.shape[1] - h:]], axis=0)
 
 
 def rank_normalize(x):
-    """Rank-normalised draws: ``Phi^-1((r - 3/8) / (S + 1/4))`` with pooled ranks ``r`` (average ties)."""
+    """Rank-normalised draws: ``Phi^-1((r - 3/8) / (S + 1/4))`` with pooled ranks ``r`` (average ties).
+
+    Parameters
+    ----------
+    x : array_like
+        Draws of any shape; ``S`` is their number.
+
+    Returns
+    -------
+    numpy.ndarray, same shape
+    """
     from scipy.stats import rankdata
 
     x = np.asarray(x, dtype=float)
@@ -97,7 +131,17 @@ def rhat(x, method="rank"):
 
 
 def autocorrelation(x):
-    """Autocorrelation of each chain at every lag (FFT), shape ``(n_chains, n_draws)``."""
+    """Autocorrelation of each chain at every lag (FFT).
+
+    Parameters
+    ----------
+    x : array_like, shape (n_chains, n_draws)
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_chains, n_draws)
+        Lag 0 first (1 by construction).
+    """
     x = _as_chains(x)
     m, n = x.shape
     y = x - x.mean(axis=1, keepdims=True)
@@ -144,10 +188,12 @@ def ess(x, method="bulk"):
     Parameters
     ----------
     x : array_like
-    method : {"bulk", "mean"}
+    method : {"bulk", "tail", "mean"}
         ``"bulk"`` (default): of the rank-normalised split chains (robust, what
-        ArviZ calls bulk ESS); ``"mean"``: of the raw split chains, the one that
-        sets the Monte Carlo error of the mean.
+        ArviZ calls bulk ESS); ``"tail"``: the smaller ESS of the indicators
+        ``x <= q05`` and ``x >= q95`` (the 5 % and 95 % quantiles, Vehtari et al.
+        2021), which sees the mixing of the tails; ``"mean"``: of the raw split
+        chains, the one that sets the Monte Carlo error of the mean.
 
     Returns
     -------
@@ -159,15 +205,33 @@ def ess(x, method="bulk"):
     if np.all(x == x.flat[0]):
         return math.nan
     s = split_chains(x)
+    if method == "tail":
+        lo, hi = np.quantile(x, [0.05, 0.95])
+        out = []
+        for ind in (s <= lo, s >= hi):
+            ind = ind.astype(float)
+            out.append(math.nan if np.all(ind == ind.flat[0]) else _ess_basic(ind))
+        out = [e for e in out if e == e]
+        return min(out) if out else math.nan
     if method == "bulk":
         s = rank_normalize(s)
     elif method != "mean":
-        raise ValueError(f"method must be 'bulk' or 'mean', got {method!r}")
+        raise ValueError(f"method must be 'bulk', 'tail' or 'mean', got {method!r}")
     return _ess_basic(s)
 
 
 def mcse_mean(x):
-    """Monte Carlo standard error of the mean of ``x``: ``sd / sqrt(ess(x, "mean"))``."""
+    """Monte Carlo standard error of the mean of ``x``: ``sd / sqrt(ess(x, "mean"))``.
+
+    Parameters
+    ----------
+    x : array_like, shape (n_chains, n_draws)
+
+    Returns
+    -------
+    float
+        In the units of ``x``.
+    """
     x = _as_chains(x)
     return float(x.std(ddof=1) / math.sqrt(ess(x, method="mean")))
 
@@ -183,7 +247,7 @@ def summarize(draws):
     -------
     dict of str -> dict
         For each quantity: ``mean``, ``sd``, ``mcse`` (of the mean), ``ess_bulk``,
-        ``ess_mean``, ``rhat`` (rank-normalised split R-hat).
+        ``ess_tail``, ``ess_mean``, ``rhat`` (rank-normalised split R-hat).
     """
     out = {}
     for name, x in draws.items():
@@ -194,7 +258,69 @@ def summarize(draws):
             "sd": float(x.std(ddof=1)),
             "mcse": float(x.std(ddof=1) / math.sqrt(e)) if e == e and e > 0 else math.nan,
             "ess_bulk": ess(x, "bulk"),
+            "ess_tail": ess(x, "tail"),
             "ess_mean": e,
             "rhat": rhat(x),
         }
     return out
+
+
+def chain_verdict(quantities, rhat_max=RHAT_MAX):
+    """Whether chains converged, from :func:`summarize` of their diagnosed quantities.
+
+    Parameters
+    ----------
+    quantities : dict of str -> dict
+        :func:`summarize` output (``rhat``, ``ess_bulk``, ``ess_tail`` per quantity).
+    rhat_max : float
+        Largest R-hat of a converged run (default :data:`RHAT_MAX`).
+
+    Returns
+    -------
+    dict
+        ``max_rhat`` and the quantity it belongs to (``worst``), ``min_ess_bulk``,
+        ``min_ess_tail`` (nan where undefined), ``rhat_max`` and ``converged``
+        (``max_rhat <= rhat_max``; False when no R-hat could be computed).
+    """
+    def best(key, pick):
+        vals = [(v[key], k) for k, v in quantities.items() if v.get(key, math.nan) == v.get(key, math.nan)]
+        return pick(vals) if vals else (math.nan, None)
+
+    rh, worst = best("rhat", max)
+    return {"max_rhat": rh, "worst": worst, "min_ess_bulk": best("ess_bulk", min)[0],
+            "min_ess_tail": best("ess_tail", min)[0], "rhat_max": float(rhat_max),
+            "converged": bool(rh == rh and rh <= rhat_max)}
+
+
+def convergence_verdict(diagnostics, label="chains"):
+    """The convergence of a chain run in one readable line.
+
+    Parameters
+    ----------
+    diagnostics : dict or None
+        A chain sampler's diagnostics (:func:`chain_verdict` keys, plus ``chains``
+        and ``per_chain`` if known, or a ``note`` when no verdict is possible).
+    label : str
+        What the line is about (e.g. ``"uniform chains"``).
+
+    Returns
+    -------
+    str
+        E.g. ``"uniform chains: converged (max R-hat 1.004, min bulk ESS 704 of 2000)"``
+        or ``"uniform chains: NOT converged (max R-hat 1.43 > 1.01 for C[49,7], min
+        bulk ESS 8 of 400): run longer chains (more networks, or a larger --thin and
+        --burn-in)"``.
+    """
+    d = diagnostics or {}
+    if "max_rhat" not in d:
+        return f"{label}: no convergence verdict ({d.get('note', 'no diagnostics')})"
+    n = d.get("chains", 0) * d.get("per_chain", 0)
+    of = f" of {n}" if n else ""
+    ess = d.get("min_ess_bulk", math.nan)
+    tail = d.get("min_ess_tail", math.nan)
+    ess_txt = f"min bulk ESS {ess:.0f}{of}" + (f", tail ESS {tail:.0f}" if tail == tail else "")
+    if d.get("converged"):
+        return f"{label}: converged (max R-hat {d['max_rhat']:.3f}, {ess_txt})"
+    worst = f" for {d['worst']}" if d.get("worst") else ""
+    return (f"{label}: NOT converged (max R-hat {d['max_rhat']:.3f} > {d.get('rhat_max', RHAT_MAX):g}{worst}, "
+            f"{ess_txt}): run longer chains (more networks, or a larger --thin and --burn-in)")

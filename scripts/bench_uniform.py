@@ -23,6 +23,13 @@ Usage::
     timeout 600 python scripts/bench_uniform.py --sizes 15x50 --sweeps 400 --no-hopsy
     timeout 600 python scripts/bench_uniform.py --sizes 15x50 --disorder 3      # per-contact angles
     python scripts/bench_uniform.py --response [--disorder 3]                   # shear choice
+    timeout 3000 python scripts/bench_uniform.py --schedules --sizes 15x50 --count 400  # fixed vs measured
+
+``--schedules`` compares, on each size, the fixed schedule of earlier versions (thin one
+sweep, burn-in 100 sweeps) with the default, measured one (``thin=None``) for
+``--count`` networks from the same seed, through ``UniformSampler.run``: CPU seconds of
+the whole run (start, pilot, chains, verification, diagnostics), the verdict, and the
+CPU seconds per effective sample (smallest bulk ESS).
 
 hopsy is optional: ``pip install hopsy`` (PyPI; pulls PolyRound, optlang, arviz,
 pandas, scikit-learn).
@@ -40,9 +47,10 @@ from granlp import Networks, Problem, slab
 from granlp.check import check
 from granlp.diagnostics import summarize
 from granlp.samplers import _hitrun as H
-from granlp.samplers.uniform import DEFAULT_COMPENSATION, DIRECTIONS, ConvergenceWarning, UniformSampler, halfspaces
+from granlp.diagnostics import ConvergenceWarning
+from granlp.samplers.uniform import DEFAULT_COMPENSATION, DIRECTIONS, UniformSampler, halfspaces
 
-__all__ = ["shear_matrix", "response_decay", "granlp_run", "hopsy_run", "report", "main"]
+__all__ = ["shear_matrix", "response_decay", "granlp_run", "hopsy_run", "report", "schedule_run", "main"]
 
 
 def response_decay(width, depth, mu, lam, depths=(2, 5, 10, 20, 50, 100), disorder=0.0, disorder_seed=0):
@@ -113,7 +121,7 @@ def _diagnose(sampler, P, seconds, steps, cpu):
     flat = [a.reshape((-1,) + a.shape[2:]) for a in forces]
     nets = Networks(sampler.problem, *flat, sampler="uniform")
     rep = check(nets)
-    q = {k: v for k, v in sampler.traces(nets, per).items() if np.ptp(v) > 0}
+    q = {k: v.reshape(m, per) for k, v in sampler.traces(nets).items() if np.ptp(v) > 0}
     summ = summarize(q)
     ess = min(v["ess_bulk"] for v in summ.values())
     return {"seconds": seconds, "cpu_seconds": cpu, "steps": steps, "steps_per_second": steps / cpu,
@@ -186,6 +194,20 @@ def hopsy_run(problem, lam, chains, sweeps, per, seed, burn_sweeps=0, proposal="
     return _diagnose(s, P, secs, steps, cpu)
 
 
+def schedule_run(problem, count, seed, **options):
+    """``UniformSampler(problem, **options).run(count, seed)``: CPU and wall seconds and the diagnostics."""
+    from granlp.diagnostics import convergence_verdict
+
+    s = UniformSampler(problem, **options)
+    s._warm()
+    t0, c0 = time.perf_counter(), time.process_time()
+    s.run(count, seed=seed)
+    cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+    d = s.diagnostics
+    return {"cpu_seconds": cpu, "seconds": wall, "verdict": convergence_verdict(d, "uniform chains"),
+            "cpu_per_ess": cpu / d["min_ess_bulk"], "tuned": d.get("tuned")}
+
+
 def report(name, r):
     ok = "" if r["checker_ok"] else "  (CHECKER: some networks violate the model)"
     print(f"  {name:44s} {r['steps_per_second']:10.3g} steps/s  min ESS {r['min_ess']:7.1f}  "
@@ -208,6 +230,9 @@ def main(argv=None):
     ap.add_argument("--no-hopsy", action="store_true")
     ap.add_argument("--full-hitrun-sweeps", type=int, default=None,
                     help="full-direction steps per chain (default: as many steps as 1/10 of the coordinate sweeps)")
+    ap.add_argument("--schedules", action="store_true",
+                    help="only compare the fixed schedule (thin 1 sweep) with the measured default (see --count)")
+    ap.add_argument("--count", type=int, default=400, help="networks per run of --schedules (default 400)")
     ap.add_argument("--response", action="store_true",
                     help="only print the linear response |dC| vs depth for several shears (201 x 120 slab)")
     args = ap.parse_args(argv)
@@ -219,6 +244,17 @@ def main(argv=None):
             print(f"  lambda = {lam:.4f}: " + "  ".join(f"z={z}: {v:.3g}" for z, v in r.items()))
         return 0
     warnings.simplefilter("ignore", ConvergenceWarning)
+    if args.schedules:
+        print(f"uniform sampler schedules: mu={args.mu}, {args.chains} chains, {args.count} networks, seed {args.seed}")
+        for size in args.sizes:
+            W, D = (int(x) for x in size.lower().split("x"))
+            pr = Problem.create(slab(W, D, disorder=args.disorder, disorder_seed=args.disorder_seed), args.mu)
+            for name, opts in (("fixed (1 sweep)", {"thin": pr.n_beads}), ("measured (default)", {})):
+                r = schedule_run(pr, args.count, args.seed, chains=args.chains, **opts)
+                print(f"  {W} x {D} {name:16s} CPU {r['cpu_seconds']:7.1f} s (wall {r['seconds']:.1f} s), "
+                      f"{r['cpu_per_ess']:.3g} CPU s per effective sample; {r['verdict']}"
+                      + (f"; tuned {r['tuned']}" if r["tuned"] else ""), flush=True)
+        return 0
     try:
         if args.no_hopsy:
             raise ImportError

@@ -69,7 +69,7 @@ def test_helpers():
     y = rng.standard_normal((4, 1000))
     assert abs(mcse_mean(y) - 1 / math.sqrt(4000)) < 0.003
     out = summarize({"y": y})
-    assert set(out["y"]) == {"mean", "sd", "mcse", "ess_bulk", "ess_mean", "rhat"}
+    assert set(out["y"]) == {"mean", "sd", "mcse", "ess_bulk", "ess_tail", "ess_mean", "rhat"}
     with pytest.raises(ValueError):
         rhat(np.ones((2, 2)))
 
@@ -81,3 +81,4 @@ def test_agrees_with_arviz_if_installed():
     assert ess(x, "bulk") == pytest.approx(float(az.ess(x, method="bulk")), rel=0.02)
     assert ess(x, "mean") == pytest.approx(float(az.ess(x, method="mean")), rel=0.02)
     assert rhat(x) == pytest.approx(float(az.rhat(x, method="rank")), abs=1e-3)
+    assert ess(x, "tail") == pytest.approx(float(az.ess(x, method="tail")), rel=0.05)

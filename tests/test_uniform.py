@@ -57,7 +57,9 @@ def test_registered_options_and_errors():
     assert get_sampler("uniform") is UniformSampler
     pr = Problem.create(slab(3, 4), 0.3)
     s = UniformSampler(pr, chains=2)
-    assert s.thin == pr.n_beads and s.burn_in == 100 * s.thin
+    assert s.adaptive and s.options()["thin"] is None  # default: from the measured autocorrelation
+    s = UniformSampler(pr, chains=2, thin=pr.n_beads)  # the fixed schedule
+    assert not s.adaptive and s.thin == pr.n_beads and s.burn_in == 100 * s.thin
     for bad in ({"direction": "diagonal"}, {"chains": 0}, {"thin": 0},
                 {"beads": [(9, 0)]}, {"f_bins": [1.0, 0.5]}, {"start": "random"}):
         with pytest.raises(InvalidParameterError):

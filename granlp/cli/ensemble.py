@@ -15,7 +15,9 @@ import math
 import os
 import signal
 import sys
+import warnings
 
+from ..diagnostics import ConvergenceWarning
 from ..errors import BuilderStalledError, GranlpError, InvalidParameterError
 from ..options import Option
 from .. import validation as V
@@ -227,9 +229,11 @@ def run_from_args(args):
 
     old = signal.signal(signal.SIGTERM, on_term)
     try:
-        res = run_ensemble(sampler, obs, v["count"], seed=v["seed"], executor=executor, workers=v["workers"],
-                           chunk_size=v["chunk_size"], checkpoint=args.out, checkpoint_every=v["checkpoint_every"],
-                           resume=args.resume, progress=progress)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConvergenceWarning)  # printed below as one line (res.verdict())
+            res = run_ensemble(sampler, obs, v["count"], seed=v["seed"], executor=executor, workers=v["workers"],
+                               chunk_size=v["chunk_size"], checkpoint=args.out,
+                               checkpoint_every=v["checkpoint_every"], resume=args.resume, progress=progress)
     except BuilderStalledError as e:
         raise GranlpError(stalled_message(e, args, "ensemble")) from None
     except KeyboardInterrupt:
@@ -244,6 +248,8 @@ def run_from_args(args):
             client.close()
     s = res.summary(tail_window=tail)
     print(f"wrote {args.out}: {res.count} {sampler.name} networks of {problem}")
+    if res.verdict() is not None:
+        print(res.verdict())
     print_summary(s)
     if args.json:
         _write_json(args.json, s)

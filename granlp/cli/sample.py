@@ -1,6 +1,9 @@
 """``granlp sample`` (write verified networks), ``granlp check`` (verify a file) and
 ``granlp show`` (grey map of ``f``, paper Fig. 3)."""
 
+import warnings
+
+from ..diagnostics import ConvergenceWarning, convergence_verdict
 from ..errors import BuilderStalledError, GranlpError, InvalidParameterError
 from ..options import Option
 from .. import validation as V
@@ -44,7 +47,7 @@ def register(sub):
     add_options(g, SAMPLE)
     g.add_argument("--out", required=True, help="output .npz file")
     g.add_argument("--progress", dest="progress", action="store_true", default=None,
-                   help="progress bar (default: when count >= 20)")
+                   help="progress bar once the run has taken 2 s (default)")
     g.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
     s.set_defaults(func=cmd_sample)
 
@@ -77,19 +80,18 @@ def cmd_sample(args):
         raise InvalidParameterError(f"--count {count}: {count} networks of {problem.shape[0]} x {problem.shape[1]} "
                                     f"need about {need / 2**30:.1f} GiB; this machine has {mem / 2**30:.1f} GiB "
                                     "(write several files, or use granlp ensemble, which streams)")
-    progress = args.progress if args.progress is not None else count >= 20
+    progress = args.progress if args.progress is not None else True  # shown only after 2 s of running
     try:
-        nets = sampler.run(count, seed=v["seed"], progress=progress)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConvergenceWarning)  # printed below as one line
+            nets = sampler.run(count, seed=v["seed"], progress=progress)
     except BuilderStalledError as e:
         raise GranlpError(stalled_message(e, args, "sample")) from None
     path = nets.save(args.out)
     print(f"wrote {len(nets)} verified {sampler.name} network(s) of {problem} to {path}")
     diag = nets.info.get("diagnostics")
     if isinstance(diag, dict):
-        shown = {k: diag[k] for k in ("max_rhat", "min_ess_bulk", "min_ess_per_second") if k in diag}
-        if shown:
-            print("chain diagnostics: " + ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
-                                                    for k, v in shown.items()))
+        print(convergence_verdict(diag, label=f"{sampler.name} chains"))
     return 0
 
 

@@ -20,24 +20,43 @@ Design
   out-of-order results are written atomically (:mod:`granlp.ensemble.checkpoint`).
   ``resume=True`` reloads it, checks that it is the same run, and computes only the
   missing chunks: the final result is identical to an uninterrupted run.
+- **Chains.**  A chain sampler (:class:`granlp.samplers.ChainSampler`, e.g. the
+  uniform sampler) runs the same ``chains`` chains as its own ``run(count, seed)``:
+  chain ``c`` from child ``c`` of the root, ``ceil(count / chains)`` stored
+  networks each, the first ``count`` in chain order.  Each chain is cut into
+  segments (about ``chunk_size`` stored networks; the burn-in is cut too) at the
+  steps where its kernel recomputes the forces anyway
+  (:meth:`~granlp.samplers.uniform.UniformSampler.schedule`); a chunk is one
+  segment of one chain, started from the state the previous segment returned, so a
+  chain is continued, never rerun, and the cost of N networks is linear in N.
+  Chunk ``k = j * chains + c`` is segment ``j`` of chain ``c``; results are merged
+  in chunk order.  Hence the networks, every estimate and the one convergence
+  verdict at the end (``EnsembleResult.diagnostics``, from the diagnosed
+  quantities of all chains together) are bit for bit those of ``sampler.run(count,
+  seed)`` and the same on any number of workers and after any interruption.  What
+  the workers do change: only the wall time, and at most ``chains`` workers are
+  busy at once (raise the sampler's ``chains`` to use more).
 - **Executors.**  Default: a local :class:`concurrent.futures.ProcessPoolExecutor`
   (``workers=1``: in this process, no pool).  Any
   :class:`concurrent.futures.Executor` works, and so does a
   ``dask.distributed.Client`` (its ``get_executor(pure=False)`` is used).
 """
 
+import copy
 import math
 import os
 import time
+import warnings
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 
 import numpy as np
 
 from ..network import Networks
-from ..samplers.base import Sampler, seed_sequence
+from ..diagnostics import ConvergenceWarning, convergence_verdict
+from ..samplers.base import Sampler, progress_bar, seed_sequence
 from .checkpoint import CheckpointError, load_checkpoint, run_signature, save_checkpoint
 
-__all__ = ["run_ensemble", "EnsembleResult", "default_chunk_size", "load_result", "run_chunk"]
+__all__ = ["run_ensemble", "EnsembleResult", "default_chunk_size", "load_result", "run_chunk", "run_chain_chunk"]
 
 
 def default_chunk_size(count, groups=20):
@@ -106,6 +125,11 @@ def run_chunk(sampler, templates, root_entropy, spawn_key, k, start, stop, batch
 class EnsembleResult:
     """Observables of a finished (or partial) ensemble.
 
+    Parameters
+    ----------
+    observables, count, requested, seed, chunk_size, signature, effort, elapsed, diagnostics
+        The attributes below.
+
     Attributes
     ----------
     observables : dict of str -> Observable
@@ -123,9 +147,13 @@ class EnsembleResult:
         ``deepest_*``/``max_*`` keys), and ``seconds`` of worker time.
     elapsed : float
         Wall-clock seconds of the run (summed over resumed sessions).
+    diagnostics : dict or None
+        For a chain sampler: the convergence diagnostics of the run's chains
+        (:meth:`granlp.samplers.ChainSampler.diagnose`); None otherwise.
     """
 
-    def __init__(self, observables, count, requested, seed, chunk_size, signature, effort, elapsed):
+    def __init__(self, observables, count, requested, seed, chunk_size, signature, effort, elapsed, diagnostics=None):
+        self.diagnostics = diagnostics
         self.observables = observables
         self.count = count
         self.requested = requested
@@ -141,6 +169,23 @@ class EnsembleResult:
     @property
     def complete(self):
         return self.count == self.requested
+
+    def verdict(self):
+        """The chains' convergence in one readable line, or None for independent draws.
+
+        Returns
+        -------
+        str or None
+            :func:`granlp.diagnostics.convergence_verdict` of :attr:`diagnostics`.
+        """
+        if self.diagnostics is None:
+            return None
+        return convergence_verdict(self.diagnostics, label=f"{self.signature.get('sampler')} chains")
+
+    def warn(self):
+        """Issue one :class:`~granlp.ConvergenceWarning` (message: :meth:`verdict`) unless converged."""
+        if self.diagnostics is not None and self.diagnostics.get("converged") is False:
+            warnings.warn(self.verdict(), ConvergenceWarning, stacklevel=3)
 
     def cost_per_network(self):
         """Worker seconds per network (drawing, checking and accumulating)."""
@@ -201,23 +246,33 @@ class EnsembleResult:
 
     def save(self, path):
         """Write the result (the checkpoint format, :mod:`granlp.ensemble.checkpoint`; no pickle)."""
-        return save_checkpoint(path, _checkpoint_data(self.signature, self.observables, len(_chunks(self.count, self.chunk_size)),
-                                                      {}, self.effort, self.elapsed))
+        data = _checkpoint_data(self.signature, self.observables, len(_chunks(self.count, self.chunk_size)), {},
+                                self.effort, self.elapsed, self.count, diagnostics=self.diagnostics)
+        return save_checkpoint(path, data)
 
     def __repr__(self):
         return f"<EnsembleResult {self.count}/{self.requested} networks, observables {list(self.observables)}>"
 
 
-def _checkpoint_data(signature, observables, merged, pending, effort, elapsed):
-    return {"kind": "granlp-ensemble", "signature": signature, "observables": observables,
+def _checkpoint_data(signature, observables, merged, pending, effort, elapsed, networks=None, chains=None,
+                     diagnostics=None):
+    data = {"kind": "granlp-ensemble", "signature": signature, "observables": observables,
             "merged": merged, "pending": pending, "effort": effort, "elapsed": elapsed}
+    if networks is not None:
+        data["networks"] = networks
+    if chains is not None:
+        data["chains"] = chains
+    if diagnostics is not None:
+        data["diagnostics"] = diagnostics
+    return data
 
 
 def _result_from_data(data):
     sig = data["signature"]
     cs = sig["chunk_size"]
-    n = min(data["merged"] * cs, sig["count"])
-    return EnsembleResult(data["observables"], n, sig["count"], sig["seed"], cs, sig, data["effort"], data["elapsed"])
+    n = data.get("networks", min(data["merged"] * cs, sig["count"]))
+    return EnsembleResult(data["observables"], n, sig["count"], sig["seed"], cs, sig, data["effort"], data["elapsed"],
+                          diagnostics=data.get("diagnostics"))
 
 
 def load_result(path):
@@ -269,7 +324,8 @@ def run_ensemble(sampler, observables, count, seed=None, *, executor=None, worke
     Parameters
     ----------
     sampler : granlp.samplers.Sampler
-        Any sampler (it must be picklable to run in other processes).
+        Any sampler, independent-draw or chain (it must be picklable to run in
+        other processes).
     observables : dict of str -> Observable, or list of Observable
         Fresh (empty) observables; they are used as templates and not modified.
     count : int
@@ -283,30 +339,42 @@ def run_ensemble(sampler, observables, count, seed=None, *, executor=None, worke
         (``workers=1``: in this process).  A given executor is not shut down.
     workers : int, optional
         Size of the default pool (default ``os.cpu_count()``).  Does not change the
-        result.
+        result (module docstring, "Chains", for what it changes for chains).
     chunk_size : int, optional
         Networks per chunk (default :func:`default_chunk_size`, a function of
-        ``count`` only).  Part of the run's identity: a resume must use the same.
+        ``count`` only; for a chain sampler: stored networks per segment of a
+        chain, approximately).  Part of the run's identity: a resume must use the same.
     checkpoint : path, optional
         Checkpoint file, written every ``checkpoint_every`` seconds (0: after every
         chunk), at the end and on interruption.
+    checkpoint_every : float
+        Seconds between checkpoints.
     resume : bool
         Continue from ``checkpoint`` (if it exists; else start afresh).
     progress : bool
-        tqdm progress bar in networks.
+        tqdm progress bar (networks; sweeps for chains), shown after 2 s.
     max_in_flight : int, optional
         Chunks submitted ahead (default ``2 x workers``).
     batch : int
         Networks held in memory at once in a worker.
+    _stop_after : int, optional
+        Testing aid: interrupt (``KeyboardInterrupt``) after this many chunks.
 
     Returns
     -------
     EnsembleResult
+        For a chain sampler, ``diagnostics`` holds the one convergence verdict of
+        the run's chains.
 
     Raises
     ------
     CheckpointError
         When resuming from a checkpoint of another run.
+
+    Warns
+    -----
+    ConvergenceWarning
+        Once, at the end, when a chain sampler's chains have not converged.
     """
     if not isinstance(sampler, Sampler):
         raise TypeError("sampler must be a granlp Sampler")
@@ -318,87 +386,37 @@ def run_ensemble(sampler, observables, count, seed=None, *, executor=None, worke
     chunk_size = default_chunk_size(count, min(groups)) if chunk_size is None else int(chunk_size)
     if chunk_size < 1:
         raise ValueError("chunk_size must be >= 1")
-
-    state = None
-    if resume and checkpoint is not None and os.path.exists(checkpoint):
-        state = load_checkpoint(checkpoint)
-        sig_seed = state["signature"]["seed"]
-        if seed is not None:
-            ss = seed_sequence(seed)
-            if {"entropy": int(ss.entropy), "spawn_key": list(ss.spawn_key)} != sig_seed:
-                raise CheckpointError(f"{checkpoint}: the checkpoint was run with seed {sig_seed}, not {seed!r}")
-        root = np.random.SeedSequence(sig_seed["entropy"], spawn_key=tuple(sig_seed["spawn_key"]))
-    else:
-        root = seed_sequence(seed)
+    state, root = _open(checkpoint, resume, seed)
     seed_rec = {"entropy": int(root.entropy), "spawn_key": [int(x) for x in root.spawn_key]}
     signature = run_signature(sampler, templates, count, seed_rec, chunk_size)
-
-    if state is not None:
-        if state["signature"] != signature:
-            diff = [k for k in signature if signature[k] != state["signature"].get(k)]
-            raise CheckpointError(f"{checkpoint}: belongs to a different run (differs in {', '.join(diff)})")
-        acc, merged, pending = state["observables"], state["merged"], state["pending"]
-        effort, elapsed0 = state["effort"], state["elapsed"]
-    else:
-        acc = {name: o.empty_copy() for name, o in templates.items()}
-        merged, pending, effort, elapsed0 = 0, {}, {}, 0.0
-
-    chunks = _chunks(count, chunk_size)
-    todo = [c for c in chunks if c[0] >= merged and c[0] not in pending]
-    t_start = time.perf_counter()
-
-    def elapsed():
-        return elapsed0 + time.perf_counter() - t_start
-
-    def write_checkpoint():
-        if checkpoint is not None:
-            save_checkpoint(checkpoint, _checkpoint_data(signature, acc, merged, pending, effort, elapsed()))
-
-    def absorb(res):
-        nonlocal merged
-        pending[res["chunk"]] = res
-        while merged in pending:
-            r = pending.pop(merged)
-            for name, st in r["states"].items():
-                if st is not None:
-                    g, s, geom, law = st
-                    acc[name].add_group_state(g, s, geom, law)
-            _sum_effort(effort, r["effort"])
-            merged += 1
-
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        done0 = sum(stop - start for k, start, stop in chunks if k < merged or k in pending)
-        bar = tqdm(total=count, initial=done0, unit="net", desc=f"{sampler.name} ensemble", smoothing=0.05)
-
-    own_pool = None
-    ex = _as_executor(executor)
+    plan = (_ChainPlan if sampler.kind == "chain" else _DrawPlan)(sampler, templates, count, chunk_size, root, batch,
+                                                                  progress)
+    book = _Book(signature, templates, plan, state, checkpoint)
+    bar = progress_bar(progress, total=plan.total, initial=book.done_amount(), unit=plan.unit,
+                       desc=f"{sampler.name} ensemble", smoothing=0.05)
+    own_pool, ex = None, _as_executor(executor)
     nworkers = workers if workers is not None else (getattr(ex, "_max_workers", None) or os.cpu_count() or 1)
-    if ex is None and (workers or os.cpu_count() or 1) > 1 and len(todo) > 1:
+    if ex is None and (workers or os.cpu_count() or 1) > 1 and plan.parallel(book) > 1:
         own_pool = ex = ProcessPoolExecutor(max_workers=workers or os.cpu_count())
     limit = 1 if ex is None else (max_in_flight or max(2 * int(nworkers), 2))
-    last_ck = time.monotonic()
-    finished = 0
-    inflight = set()
+    run_on = _InlineExecutor() if ex is None else ex
+    last_ck, finished, inflight = time.monotonic(), 0, {}
     try:
-        queue = list(todo)
-        run_on = _InlineExecutor() if ex is None else ex
-        while queue or inflight:
-            while queue and len(inflight) < limit:
-                k, start, stop = queue.pop(0)
-                inflight.add(run_on.submit(run_chunk, sampler, templates, root.entropy, tuple(root.spawn_key),
-                                           k, start, stop, batch))
-            done, inflight = wait(inflight, return_when=FIRST_COMPLETED)
+        while True:
+            for k in plan.ready(book, inflight.values())[:max(limit - len(inflight), 0)]:
+                inflight[plan.submit(run_on, k, book)] = k
+            if not inflight:
+                break
+            done, _ = wait(set(inflight), return_when=FIRST_COMPLETED)
             for fut in done:
+                del inflight[fut]
                 res = fut.result()
-                absorb(res)
+                book.absorb(res)
                 finished += 1
                 if bar is not None:
-                    bar.update(res["n"])
+                    bar.update(plan.amount(res))
             if checkpoint is not None and time.monotonic() - last_ck >= checkpoint_every:
-                write_checkpoint()
+                book.save()
                 last_ck = time.monotonic()
             if _stop_after is not None and finished >= _stop_after:
                 raise KeyboardInterrupt("stopped on request (_stop_after)")
@@ -406,8 +424,8 @@ def run_ensemble(sampler, observables, count, seed=None, *, executor=None, worke
         # keep every chunk that did finish, then save
         for fut in list(inflight):
             if fut.done() and not fut.cancelled() and fut.exception() is None:
-                absorb(fut.result())
-        write_checkpoint()
+                book.absorb(fut.result())
+        book.save()
         if own_pool is not None:
             own_pool.shutdown(wait=False, cancel_futures=True)
             own_pool = None
@@ -417,5 +435,240 @@ def run_ensemble(sampler, observables, count, seed=None, *, executor=None, worke
             bar.close()
         if own_pool is not None:
             own_pool.shutdown(wait=True)
-    write_checkpoint()
-    return EnsembleResult(acc, count, count, seed_rec, chunk_size, signature, effort, elapsed())
+    book.save()
+    res = book.result()
+    res.warn()
+    return res
+
+
+def _open(checkpoint, resume, seed):
+    """The checkpoint to resume from (or None) and the run's root SeedSequence."""
+    if not (resume and checkpoint is not None and os.path.exists(checkpoint)):
+        return None, seed_sequence(seed)
+    state = load_checkpoint(checkpoint)
+    sig_seed = state["signature"]["seed"]
+    if seed is not None:
+        ss = seed_sequence(seed)
+        if {"entropy": int(ss.entropy), "spawn_key": list(ss.spawn_key)} != sig_seed:
+            raise CheckpointError(f"{checkpoint}: the checkpoint was run with seed {sig_seed}, not {seed!r}")
+    return state, np.random.SeedSequence(sig_seed["entropy"], spawn_key=tuple(sig_seed["spawn_key"]))
+
+
+class _Book:
+    """The state of a run: merged observables (chunk order), out-of-order results, checkpoints."""
+
+    def __init__(self, signature, templates, plan, state, checkpoint):
+        self.signature, self.plan, self.path = signature, plan, checkpoint
+        self.t_start = time.perf_counter()
+        if state is not None:
+            if state["signature"] != signature:
+                diff = [k for k in signature if signature[k] != state["signature"].get(k)]
+                raise CheckpointError(f"{checkpoint}: belongs to a different run (differs in {', '.join(diff)})")
+            self.acc, self.merged, self.pending = state["observables"], state["merged"], state["pending"]
+            self.effort, self.elapsed0 = state["effort"], state["elapsed"]
+            self.networks = state.get("networks", min(self.merged * signature["chunk_size"], signature["count"]))
+            plan.restore(state.get("chains"))
+        else:
+            self.acc = {name: o.empty_copy() for name, o in templates.items()}
+            self.merged, self.pending, self.effort, self.elapsed0, self.networks = 0, {}, {}, 0.0, 0
+        for res in self.pending.values():
+            plan.note(res)
+
+    def elapsed(self):
+        return self.elapsed0 + time.perf_counter() - self.t_start
+
+    def done_amount(self):
+        """Progress already made (merged and pending chunks), in the plan's unit."""
+        return sum(self.plan.amount_of(k) for k in range(self.merged)) + sum(map(self.plan.amount, self.pending.values()))
+
+    def absorb(self, res):
+        """Keep a finished chunk's result; merge every result that is next in chunk order."""
+        self.plan.note(res)
+        self.pending[res["chunk"]] = res
+        while self.merged in self.pending:
+            r = self.pending.pop(self.merged)
+            for name, st in r["states"].items():
+                if st is not None:
+                    g, s, geom, law = st
+                    self.acc[name].add_group_state(g, s, geom, law)
+            _sum_effort(self.effort, r["effort"])
+            self.networks += r["n"]
+            self.merged += 1
+
+    def save(self):
+        if self.path is not None:
+            diag = self.plan.verdict() if self.merged == self.plan.n_chunks else None
+            save_checkpoint(self.path, _checkpoint_data(self.signature, self.acc, self.merged, self.pending, self.effort,
+                                                        self.elapsed(), self.networks, self.plan.record(), diag))
+
+    def result(self):
+        count = self.signature["count"]
+        return EnsembleResult(self.acc, count, count, self.signature["seed"], self.signature["chunk_size"],
+                              self.signature, self.effort, self.elapsed(), diagnostics=self.plan.verdict())
+
+
+class _DrawPlan:
+    """Independent draws: chunk ``k`` is networks ``k * chunk_size ..``, all chunks independent."""
+
+    unit = "net"
+
+    def __init__(self, sampler, templates, count, chunk_size, root, batch, progress=False):
+        self.sampler, self.templates, self.root, self.batch = sampler, templates, root, batch
+        self.chunks = _chunks(count, chunk_size)
+        self.total = count
+        self.n_chunks = len(self.chunks)
+
+    def parallel(self, book):
+        return len([c for c in self.chunks if c[0] >= book.merged and c[0] not in book.pending])
+
+    def ready(self, book, running):
+        running = set(running)
+        return [c[0] for c in self.chunks if c[0] >= book.merged and c[0] not in book.pending and c[0] not in running]
+
+    def submit(self, ex, k, book):
+        _, start, stop = self.chunks[k]
+        return ex.submit(run_chunk, self.sampler, self.templates, self.root.entropy, tuple(self.root.spawn_key),
+                         k, start, stop, self.batch)
+
+    def amount(self, res):
+        return res["n"]
+
+    def amount_of(self, k):
+        return self.chunks[k][2] - self.chunks[k][1]
+
+    def note(self, res):
+        pass
+
+    def restore(self, record):
+        pass
+
+    def record(self):
+        return None
+
+    def verdict(self):
+        return None
+
+
+class _ChainPlan:
+    """Chains (module docstring, "Chains"): chunk ``k = j * chains + c`` is segment ``j`` of chain ``c``.
+
+    Segment ``j`` of a chain starts from the state that segment ``j - 1`` returned,
+    so a chain's segments run one after the other (on any worker) and different
+    chains in parallel.
+    """
+
+    unit = "sweep"
+
+    def __init__(self, sampler, templates, count, chunk_size, root, batch, progress=False):
+        self.sampler, self.templates, self.batch = sampler, templates, batch
+        m = sampler.chains
+        self.per = -(-count // m)
+        self.count = count
+        _, kids = sampler.chain_seeds(root)
+        step = 0
+        if getattr(sampler, "adaptive", False):  # a pilot of all chains together, here, before the segments
+            kids = [sampler.start_chain(ss) for ss in kids]
+            sampler.prepare(kids, progress=progress)
+            step = kids[0]["step"]
+        self.plan = sampler.schedule(step, self.per, pieces=-(-self.per // chunk_size))
+        self.sweep = max(sampler.problem.n_beads, 1)
+        self.total = m * sum(nb + nk * sampler.thin for nb, nk in self.plan) / self.sweep
+        self.n_chunks = m * len(self.plan)
+        self.chains = {c: (0, kids[c]) for c in range(m)}  # chain -> (segments done, state or SeedSequence)
+        self.traces = {}  # (chain, segment) -> traces of its stored networks
+
+    def parallel(self, book):
+        return sum(1 for done, _ in self.chains.values() if done < len(self.plan))
+
+    def ready(self, book, running):
+        running = set(running)
+        m = len(self.chains)
+        ks = [done * m + c for c, (done, _) in self.chains.items() if done < len(self.plan)]
+        return sorted(k for k in ks if k not in running)
+
+    def submit(self, ex, k, book):
+        m = len(self.chains)
+        j, c = divmod(k, m)
+        nb, nk = self.plan[j]
+        offset = sum(n for _, n in self.plan[:j])
+        take = min(nk, max(self.count - c * self.per - offset, 0))
+        return ex.submit(run_chain_chunk, self.sampler, self.templates, self.chains[c][1], k, c, nb, nk, take,
+                         self.batch)
+
+    def amount(self, res):
+        return res["steps"] / self.sweep
+
+    def amount_of(self, k):
+        nb, nk = self.plan[k // len(self.chains)]
+        return (nb + nk * self.sampler.thin) / self.sweep
+
+    def note(self, res):
+        j, c = divmod(res["chunk"], len(self.chains))
+        if j + 1 > self.chains[c][0]:
+            self.chains[c] = (j + 1, res["state"])
+        self.traces[(c, j)] = res["traces"]
+
+    def restore(self, record):
+        if record is not None:
+            self.chains, self.traces = dict(record["chains"]), dict(record["traces"])
+
+    def record(self):
+        return {"chains": self.chains, "traces": self.traces}
+
+    def verdict(self):
+        """The run's one convergence verdict: the sampler's diagnostics of all chains' stored networks."""
+        m = len(self.chains)
+        segs = [j for j, (_, nk) in enumerate(self.plan) if nk]
+        names = self.traces[(0, segs[0])].keys() if segs else ()
+        traces = {n: np.stack([np.concatenate([self.traces[(c, j)][n] for j in segs]) for c in range(m)]) for n in names}
+        cost = {}
+        for _, st in self.chains.values():
+            _sum_effort(cost, st["cost"])
+        if not traces:
+            return {"note": "no stored networks"}
+        return self.sampler.diagnose(traces, cost, starts=[st["start"] for _, st in self.chains.values()])
+
+
+def run_chain_chunk(sampler, templates, chain, k, c, n_burn, n_keep, take, batch=16):
+    """Run one segment of chain ``c`` and accumulate its first ``take`` networks (runs in a worker).
+
+    Parameters
+    ----------
+    sampler : granlp.samplers.ChainSampler
+    templates : dict of str -> Observable
+    chain : dict or numpy.random.SeedSequence
+        The chain's state after its previous segment, or its SeedSequence for the first.
+    k : int
+        Chunk index (observables' group ``k % groups``).
+    c : int
+        Chain index.
+    n_burn, n_keep : int
+        Discarded steps, then stored networks.
+    take : int
+        Networks of the segment that belong to the run (the rest only enter the diagnostics).
+    batch : int
+        Networks accumulated at once.
+
+    Returns
+    -------
+    dict
+        ``chunk``, ``n`` (networks accumulated), ``states`` (observables, as
+        :func:`run_chunk`), ``effort`` (``seconds``), ``steps``, ``state`` (the
+        chain's state after the segment) and ``traces`` (the sampler's diagnosed
+        quantities of the ``n_keep`` stored networks).
+    """
+    t0 = time.perf_counter()
+    state = sampler.start_chain(chain) if isinstance(chain, np.random.SeedSequence) else copy.deepcopy(chain)
+    _, nets = sampler.segment(state, n_burn, n_keep, chain=c)
+    obs = {name: o.empty_copy() for name, o in templates.items()}
+    traces = sampler.traces(nets) if nets is not None else {}
+    for a in range(0, take, batch):
+        part = nets[a:min(a + batch, take)]
+        for o in obs.values():
+            o.accumulate(part, group=k)
+    states = {}
+    for name, o in obs.items():
+        g = k % o.groups
+        states[name] = (g, o.group_state(g), o.geometry, o.law) if o.state is not None else None
+    return {"chunk": k, "n": take, "states": states, "effort": {"seconds": time.perf_counter() - t0},
+            "steps": n_burn + n_keep * sampler.thin, "state": state, "traces": traces}

@@ -1,16 +1,20 @@
 """Samplers of exact force networks.
 
 Each sampler consumes a :class:`~granlp.Problem` and yields verified
-:class:`~granlp.Networks`.  ``SAMPLERS`` maps the command-line names to the classes
+:class:`~granlp.Networks`.  Two kinds (:mod:`granlp.samplers.base`):
+independent draws (:class:`IndependentSampler`: sequential, exact, lp-vertex,
+qmodel) and Markov chains (:class:`ChainSampler`: uniform), whose
+:meth:`~ChainSampler.run_chains` returns a :class:`ChainResult`.  ``SAMPLERS`` maps the command-line names to the classes
 (imported lazily so that, e.g., the LP backends load only when asked for).
 """
 
 import importlib
 
-from .base import Sampler
+from .base import ChainResult, ChainSampler, IndependentSampler, Sampler
 from .sequential import SequentialBuilder
 
-__all__ = ["Sampler", "SequentialBuilder", "SAMPLERS", "get_sampler"]
+__all__ = ["Sampler", "IndependentSampler", "ChainSampler", "ChainResult", "SequentialBuilder", "SAMPLERS",
+           "get_sampler"]
 
 #: Command-line name -> "module:Class".
 SAMPLERS = {
@@ -23,7 +27,23 @@ SAMPLERS = {
 
 
 def get_sampler(name):
-    """The sampler class registered under ``name``."""
+    """The sampler class registered under ``name``.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`SAMPLERS` (the command line's ``--sampler``).
+
+    Returns
+    -------
+    type
+        A subclass of :class:`IndependentSampler` or :class:`ChainSampler`.
+
+    Raises
+    ------
+    ValueError
+        For an unknown name, or a sampler this version of granlp does not have.
+    """
     try:
         target = SAMPLERS[name]
     except KeyError:

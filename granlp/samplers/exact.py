@@ -116,7 +116,7 @@ from ..lp.backends.highs import new_highs
 from ..options import Option
 from ._tvpi import general_window_kernel
 from ._propagate import CERT_EFFORT_FIELDS, DEAD_END, EFFORT_FIELDS, NEED_LP, OK, certify_kernel, window_kernel
-from .base import Sampler
+from .base import IndependentSampler
 
 __all__ = ["ExactSampler", "WindowLP", "METHODS", "FALLBACKS"]
 
@@ -291,7 +291,7 @@ class WindowLP:
         return out[0], out[1]
 
 
-class ExactSampler(Sampler):
+class ExactSampler(IndependentSampler):
     """Sequential sampler with exact conditional intervals (see the module docstring).
 
     Parameters

@@ -32,7 +32,7 @@ import numpy as np
 from ..errors import InvalidParameterError
 from ..network import cascade
 from ..options import Option
-from .base import Sampler
+from .base import IndependentSampler
 
 __all__ = ["QModelSampler", "qmodel_network"]
 
@@ -67,7 +67,7 @@ def qmodel_network(geometry, fractions):
     return cascade(geometry, split)
 
 
-class QModelSampler(Sampler):
+class QModelSampler(IndependentSampler):
     """Scalar q-model networks on the problem's lattice (see the module docstring).
 
     Parameters

@@ -77,7 +77,7 @@ from .. import _kernels as K
 from ..equations import vertex_split
 from ..errors import BuilderStalledError, InvalidParameterError
 from ..options import Option
-from .base import Sampler
+from .base import IndependentSampler
 
 __all__ = ["SequentialBuilder", "SCHEDULES"]
 
@@ -240,7 +240,7 @@ def build_kernel(lat, start, direction, rng, schedule, out, effort):
     return rmin
 
 
-class SequentialBuilder(Sampler):
+class SequentialBuilder(IndependentSampler):
     """The paper's random sequential builder (section 3); see the module docstring.
 
     Parameters

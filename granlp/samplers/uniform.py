@@ -115,6 +115,26 @@ holds the first ``count`` of them in chain order (chain 0's, then chain 1's, ...
 with ``effort_chain`` and ``effort_step`` per network.  Successive networks of a
 chain are correlated: use the diagnostics.
 
+The sampler is a chain sampler (:class:`granlp.samplers.base.ChainSampler`):
+:meth:`~granlp.samplers.base.ChainSampler.run_chains` returns the chains' stored
+states and diagnostics, and continues them on request; :meth:`UniformSampler.schedule`
+cuts a chain into segments only where the kernel recomputes the forces from ``p``
+anyway, so a chain run in segments (progress bars, the ensemble runner) is bit for
+bit the chain run in one call.
+
+Adaptive burn-in and thinning
+-----------------------------
+``thin=None`` (the default; :meth:`UniformSampler.prepare`): before
+storing anything, the chains run a pilot, one state stored per sweep, in rounds that
+double its length, until the second half of the pilot has R-hat at most 1.05 and is
+at least 10 integrated autocorrelation times ``tau`` long (``tau`` in sweeps, from
+the smaller of the bulk and tail ESS of each diagnosed quantity, the largest over
+the quantities).  The pilot is the burn-in; the thinning is ``ceil(tau)`` sweeps, so
+that the stored networks are nearly independent (ESS close to their number).
+Choosing the burn-in and thinning from the chains' own past and then holding them
+fixed leaves every later step an exact move of the uniform law, so the stored part
+is a Markov chain with the right stationary law started where the pilot ended.
+
 Start
 -----
 ``start="builder"``: each chain starts from its own network of the sequential
@@ -155,18 +175,16 @@ exceeds ``rhat_warn`` (1.01).
 
 import math
 import time
-import warnings
 
 import numpy as np
 
-from ..diagnostics import summarize
+from ..diagnostics import ConvergenceWarning, chain_verdict, summarize
 from ..equations import N_VCOEF, TAN, vertex_coefficients
 from ..errors import BuilderStalledError, InvalidParameterError
-from ..check import verify
-from ..network import Networks, cascade
+from ..network import cascade
 from ..options import Option
 from . import _hitrun as H
-from .base import Sampler, seed_record, seed_sequence
+from .base import ChainSampler
 
 __all__ = ["UniformSampler", "ConvergenceWarning", "frictionless_p", "halfspaces", "free_parameters",
            "DIRECTIONS", "STARTS", "DEFAULT_F_BINS", "DEFAULT_COMPENSATION"]
@@ -179,10 +197,6 @@ DIRECTIONS = {"hitrun": H.HITRUN, "coordinate": H.COORDINATE, "mixed": H.MIXED}
 DEFAULT_COMPENSATION = 0.5 / TAN
 #: Bin edges of ``f`` whose occupation fractions are diagnosed (P(f) histogram).
 DEFAULT_F_BINS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, math.inf)
-
-
-class ConvergenceWarning(UserWarning):
-    """The chains of a uniform-sampler run did not pass the R-hat threshold."""
 
 
 def frictionless_p(geometry):
@@ -272,7 +286,15 @@ def _int_option(name, v, minimum):
     return int(v)
 
 
-class UniformSampler(Sampler):
+#: Largest pilot run of an adaptive burn-in, in sweeps per chain.
+MAX_PILOT_SWEEPS = 4000
+#: The pilot's test: R-hat of its second half at most this, and that half at least
+#: ``PILOT_TAUS`` integrated autocorrelation times long.
+PILOT_RHAT = 1.05
+PILOT_TAUS = 10
+
+
+class UniformSampler(ChainSampler):
     """Flat-measure sampler of the network polytope (see the module docstring).
 
     Parameters
@@ -281,9 +303,15 @@ class UniformSampler(Sampler):
     chains : int
         Number of independent chains (default 4).
     thin : int, optional
-        Steps between stored networks (default: ``n_beads``, one sweep on average).
+        Steps between stored networks.  Default (None): the integrated
+        autocorrelation time of the diagnosed quantities, measured by a pilot run
+        (module docstring, "Adaptive burn-in and thinning"), rounded up to whole
+        sweeps.  The fixed schedule of earlier versions is ``thin=n_beads`` (one
+        sweep) with the default burn-in.
     burn_in : int, optional
-        Steps discarded at the start of each chain (default ``100 * thin``).
+        Steps discarded at the start of each chain.  Default (None): with an
+        integer ``thin``, ``100 * thin``; with the measured thin, the pilot run.
+        An integer with the measured thin: the pilot, made at least that long.
     direction : {"coordinate", "hitrun", "mixed"}
         Move type (module docstring).
     scaling : {"layer", "none"}
@@ -322,10 +350,14 @@ class UniformSampler(Sampler):
             raise InvalidParameterError(f"start must be one of {STARTS}, got {start!r}")
         n = max(problem.n_beads, 1)
         self.chains = _int_option("chains", chains, 1)
-        self.thin = _int_option("thin", thin, 1) or n
-        self.burn_in = _int_option("burn_in", burn_in, 0)
+        # thin=None (the default): thinning and burn-in from the measured autocorrelation
+        self._requested = {"thin": _int_option("thin", thin, 1), "burn_in": _int_option("burn_in", burn_in, 0)}
+        self.adaptive = thin is None
+        self.thin = n if self.adaptive else self._requested["thin"]
+        self.burn_in = self._requested["burn_in"]
         if self.burn_in is None:
-            self.burn_in = 100 * self.thin
+            self.burn_in = 0 if self.adaptive else 100 * self.thin
+        self.tuned = None
         self.refresh = _int_option("refresh", refresh, 1) or 10 * n
         self.direction = direction
         self.scaling = scaling
@@ -355,17 +387,44 @@ class UniformSampler(Sampler):
                         H.bead_coefficients(problem))
         self.diagnostics = None
 
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state["_writeable"] = [a.flags.writeable if isinstance(a, np.ndarray) else None for a in self._static]
+        return state
+
+    def __setstate__(self, state):
+        # unpickled arrays come back writable: restore the read-only flags of the
+        # lattice arrays, so that a worker process reuses the kernels compiled (and
+        # cached) for the original types instead of compiling a second variant
+        flags = state.pop("_writeable", None) or []
+        self.__dict__.update(state)
+        for a, w in zip(self._static, flags):
+            if w is False:
+                a.flags.writeable = False
+
     # -- options / CLI ------------------------------------------------------------
     def options(self):
-        return {"chains": self.chains, "thin": self.thin, "burn_in": self.burn_in, "direction": self.direction,
+        """The sampler's options as given.
+
+        Returns
+        -------
+        dict
+            JSON-serialisable; ``thin`` None (and ``burn_in`` None unless given) when
+            they are measured (the values are in the diagnostics' ``tuned``).
+        """
+        thin, burn = (None, self._requested["burn_in"]) if self.adaptive else (self.thin, self.burn_in)
+        return {"chains": self.chains, "thin": thin, "burn_in": burn, "direction": self.direction,
                 "compensation": self.compensation,
                 "scaling": self.scaling, "start": self.start, "refresh": self.refresh,
                 "beads": self.beads, "f_bins": list(self.f_bins)}
 
     OPTIONS = (
         Option("chains", int, 4, "independent chains", unit="chains", low=1),
-        Option("thin", int, None, "steps between stored networks", unit="steps", low=1, none="the number of beads"),
-        Option("burn_in", int, None, "steps discarded per chain", unit="steps", low=0, none="100 x thin"),
+        Option("thin", int, None, "steps between stored networks (the fixed schedule of earlier versions: the "
+               "number of beads)", unit="steps", low=1,
+               none="measured: the autocorrelation time of a pilot run, in whole sweeps"),
+        Option("burn_in", int, None, "steps discarded per chain (with the measured thin: the least length of the "
+               "pilot run)", unit="steps", low=0, none="the pilot run; with a given --thin, 100 x thin"),
         Option("direction", str, "coordinate", "coordinate hit-and-run, full-direction hit-and-run (hitrun), "
                "or a mixture", choices=tuple(DIRECTIONS)),
         Option("scaling", str, "layer", "rescale full directions by the layer's mean charge (layer) or not (none)",
@@ -381,7 +440,17 @@ class UniformSampler(Sampler):
 
     # -- machinery ------------------------------------------------------------------
     def forces(self, p):
-        """Forces ``(q1, q2, s1, s2)`` of the network with free parameters ``p`` (depth, width)."""
+        """Forces of the network with free parameters ``p``.
+
+        Parameters
+        ----------
+        p : numpy.ndarray, shape (depth, width)
+
+        Returns
+        -------
+        tuple of numpy.ndarray, each (depth, width)
+            ``(q1, q2, s1, s2)``, in units of the bead weight.
+        """
         mask, ul, ur, _, lid, w, coef = self._static
         out = [np.zeros(mask.shape) for _ in range(4)]
         H.forward(mask, ul, ur, lid, w, coef, np.ascontiguousarray(p, dtype=float), *out)
@@ -458,6 +527,11 @@ class UniformSampler(Sampler):
     def start_point(self, rng):
         """The starting ``p`` of one chain and how it was found (module docstring, "Start").
 
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Draws the builder's network (``start="builder"`` or ``"auto"``).
+
         Returns
         -------
         p : numpy.ndarray, shape (depth, width)
@@ -492,26 +566,198 @@ class UniformSampler(Sampler):
             tried.append(f"{how}: not strictly inside the polytope")
         raise InvalidParameterError("no starting point strictly inside the polytope (" + "; ".join(tried) + ")")
 
-    def _chain(self, c_ss, n_keep):
-        """Run one chain from its SeedSequence; returns (p states, stuck steps, wall s, CPU s, start)."""
-        s_start, s_moves = c_ss.spawn(2)
+    # -- the chain primitives (granlp.samplers.base.ChainSampler) -------------------
+    def start_chain(self, ss):
+        """A fresh chain from SeedSequence ``ss``: its start from one child, its moves from another.
+
+        Parameters
+        ----------
+        ss : numpy.random.SeedSequence
+
+        Returns
+        -------
+        dict
+            The chain's state: ``x`` (``p``, shape (depth, width)), ``rng`` (the
+            moves' Generator), ``step`` (0), ``start`` (how the start was found, see
+            :meth:`start_point`) and ``cost`` (steps, seconds, cpu_seconds,
+            stuck_steps, all 0).
+        """
+        s_start, s_moves = ss.spawn(2)
         p0, how = self.start_point(np.random.default_rng(s_start))
+        return {"x": np.ascontiguousarray(p0, dtype=float), "rng": np.random.default_rng(s_moves), "step": 0,
+                "start": how, "cost": {"steps": 0, "seconds": 0.0, "cpu_seconds": 0.0, "stuck_steps": 0}}
+
+    def schedule(self, step, n_keep, pieces=1):
+        """Segments from chain step ``step`` to ``n_keep`` more stored states.
+
+        A segment ends where the one long run of the kernel would recompute the
+        forces from ``p`` anyway (a multiple of ``refresh`` steps that is in the
+        burn-in or a storing step), so that running the segments one after the
+        other gives the same chain bit for bit as one call.  About ``pieces``
+        segments of similar length when such ends exist; one segment otherwise.
+
+        Parameters
+        ----------
+        step : int
+            Steps the chain has done.
+        n_keep : int
+            States to store.
+        pieces : int
+            Wanted number of segments.
+
+        Returns
+        -------
+        list of (int, int)
+            ``(discarded steps, stored states)`` per segment.
+        """
+        B, th, R = self.burn_in, self.thin, self.refresh
+        S = int(step)
+        E = max(S, B) + int(n_keep) * th
+        if pieces <= 1 or E <= S:
+            return [(max(B - S, 0), int(n_keep))]
+        cand = np.arange((S // R + 1) * R, min(B, E - 1) + 1, R, dtype=np.int64)
+        j0 = max(S - B, 0) // th + 1
+        store = B + th * np.arange(j0, j0 + int(n_keep) - 1, dtype=np.int64)
+        cand = np.concatenate([cand, store[store % R == 0]])
+        target = (E - S) / pieces
+        ends, last = [], S
+        for T in cand:
+            if T - last >= target and E - T >= 0.5 * target:
+                ends.append(int(T))
+                last = T
+        ends.append(E)
+        out, T0 = [], S
+        for T1 in ends:
+            nb = max(0, min(B, T1) - T0) if T0 < B else 0
+            nk = (T1 - max(T0, B)) // th if T1 > B else 0
+            out.append((nb, nk))
+            T0 = T1
+        return out
+
+    def prepare(self, states, progress=False):
+        """Adaptive burn-in and thinning: a pilot run of the fresh chains ``states``.
+
+        Does nothing unless ``thin`` is None (measured, the default).  The chains run in
+        rounds (about 20 sweeps, then doubling the length so far), storing one
+        state per sweep, until the second half of what they ran passes the test:
+        its largest R-hat at most :data:`PILOT_RHAT` and its length per chain at
+        least :data:`PILOT_TAUS` integrated autocorrelation times ``tau`` (in
+        sweeps, ``chains * n / ESS`` with the smaller of the bulk and tail ESS of
+        each diagnosed quantity, the largest over quantities), or until
+        :data:`MAX_PILOT_SWEEPS`.  The whole pilot is the burn-in (a given
+        ``burn_in`` makes it at least that long), and the thinning is
+        ``ceil(tau)`` sweeps.  Rounds are whole multiples of
+        ``refresh`` when that is at most 100 sweeps, so that the chains' later
+        segments stay exact (:meth:`schedule`).
+
+        Parameters
+        ----------
+        states : list of dict
+            The chains (:meth:`start_chain`), advanced in place.
+        progress : bool
+            Progress bar in sweeps.
+
+        Returns
+        -------
+        dict or None
+            ``self.tuned``: ``burn_in`` and ``thin`` (steps), ``tau_sweeps``,
+            ``pilot_sweeps``, ``pilot_rhat``, ``passed`` (the test), or None.
+        """
+        from .base import progress_bar
+
+        if not self.adaptive:
+            return None
+        N = max(self.problem.n_beads, 1)
+        lcm = self.refresh * N // math.gcd(self.refresh, N)
+        block = lcm if lcm <= 100 * N else N
+        floor = self._requested["burn_in"] or 0
+        hist = [dict() for _ in states]
+        total, add = 0, -(-20 * N // block) * block
+        thin = N
+        self.thin, self.burn_in = N, 0
+        bar = progress_bar(progress, desc=f"{self.name} chains (pilot)", unit="sweep")
+        try:
+            while True:
+                for st, h in zip(states, hist):
+                    x = self.advance(st, 0, add // N)
+                    nets = self.networks(x, np.zeros(len(x), dtype=int), np.zeros(len(x), dtype=int), verify=False)
+                    for k, v in self.traces(nets).items():
+                        h.setdefault(k, []).append(v)
+                    if bar is not None:
+                        bar.update(add / N)
+                total += add
+                n = total // N
+                half = {k: np.stack([np.concatenate(h[k])[n - n // 2:] for h in hist]) for k in hist[0]}
+                tau, rh = self._pilot_test(half)
+                passed = rh <= PILOT_RHAT and n // 2 >= PILOT_TAUS * tau and total >= floor
+                if passed or n >= MAX_PILOT_SWEEPS:
+                    break
+                add = max(block, min(total, MAX_PILOT_SWEEPS * N - total) // block * block)
+        finally:
+            if bar is not None:
+                bar.close()
+        self.burn_in = max(total, floor)
+        self.thin = int(math.ceil(tau)) * N if math.isfinite(tau) else thin
+        self.tuned = {"burn_in": self.burn_in, "thin": self.thin, "tau_sweeps": tau, "pilot_sweeps": total // N,
+                      "pilot_rhat": rh, "passed": bool(passed)}
+        return self.tuned
+
+    def _pilot_test(self, traces):
+        """``(tau in sweeps, largest R-hat)`` of pilot traces (chains, n), one state per sweep."""
+        q = {k: v for k, v in traces.items() if np.ptp(v) > 0}
+        m, n = next(iter(traces.values())).shape
+        if n < 4 or not q:
+            return math.inf, math.inf
+        summ = summarize(q)
+        es = [min(v["ess_bulk"], v["ess_tail"]) if v["ess_tail"] == v["ess_tail"] else v["ess_bulk"]
+              for v in summ.values()]
+        es = [e for e in es if e == e and e > 0]
+        rh = max(v["rhat"] for v in summ.values())
+        return (m * n / min(es) if es else math.inf), rh
+
+    def advance(self, state, n_burn, n_keep):
+        """Continue a chain: ``n_burn`` discarded steps, then ``n_keep`` states every ``thin`` steps.
+
+        Parameters
+        ----------
+        state : dict
+            The chain's state (:meth:`start_chain`), updated in place.
+        n_burn, n_keep : int
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_keep, depth, width)
+            The stored ``p``.
+        """
+        self._warm()
         mask, ul, ur, cyclic, lid, w, coef = self._static
-        free = self._free
-        bz, bi = np.nonzero(free)
+        bz, bi = np.nonzero(self._free)
         bz = np.ascontiguousarray(bz, dtype=np.int64)
         bi = np.ascontiguousarray(bi, dtype=np.int64)
         if bz.size == 0:
             bz = np.zeros(1, dtype=np.int64)
             bi = np.zeros(1, dtype=np.int64)
-        out = np.zeros((n_keep,) + mask.shape)
-        rng = np.random.default_rng(s_moves)
-        p = np.ascontiguousarray(p0, dtype=float)
+        out = np.zeros((int(n_keep),) + mask.shape)
+        p = state["x"]
         t0, c0 = time.perf_counter(), time.process_time()
-        stuck = H.run_chain(mask, ul, ur, cyclic, lid, w, coef, self._scale(free), self.compensation, bz, bi,
-                            DIRECTIONS[self.direction], rng, p, self.burn_in, n_keep, self.thin,
+        stuck = H.run_chain(mask, ul, ur, cyclic, lid, w, coef, self._scale(self._free), self.compensation, bz, bi,
+                            DIRECTIONS[self.direction], state["rng"], p, int(n_burn), int(n_keep), self.thin,
                             self.refresh, out)
-        return out, int(stuck), time.perf_counter() - t0, time.process_time() - c0, how
+        steps = int(n_burn) + int(n_keep) * self.thin
+        state["step"] += steps
+        cost = state["cost"]
+        cost["steps"] += steps
+        cost["stuck_steps"] += int(stuck)
+        cost["seconds"] += time.perf_counter() - t0
+        cost["cpu_seconds"] += time.process_time() - c0
+        return out
+
+    def _chain(self, c_ss, n_keep):
+        """One whole chain from SeedSequence ``c_ss``: (stored p, stuck steps, wall s, CPU s, start)."""
+        st = self.start_chain(c_ss)
+        out = self.advance(st, self.burn_in, n_keep)
+        c = st["cost"]
+        return out, c["stuck_steps"], c["seconds"], c["cpu_seconds"], st["start"]
 
     def _warm(self):
         """Compile the kernels outside the timed region (numba cache makes it cheap).
@@ -524,6 +770,7 @@ class UniformSampler(Sampler):
         warmed = UniformSampler.__dict__.get("_warmed_kinds", set())
         if kind in warmed:
             return
+        UniformSampler._warmed_kinds = warmed | {kind}
         from ..geometry import slab
         from ..problem import Problem
 
@@ -533,7 +780,76 @@ class UniformSampler(Sampler):
         for d in DIRECTIONS:
             tiny.direction = d
             tiny._chain(np.random.SeedSequence(0), 1)
-        UniformSampler._warmed_kinds = warmed | {kind}
+
+    # -- diagnostics ----------------------------------------------------------------
+    def traces(self, nets):
+        """Diagnosed quantities of each network of ``nets`` (module docstring, "Diagnostics").
+
+        Parameters
+        ----------
+        nets : Networks
+
+        Returns
+        -------
+        dict of str -> numpy.ndarray, shape (len(nets),)
+            ``C[z,i]`` at the diagnosed beads, and ``P(f in [a,b))``: the fraction of
+            the bottom half's beads whose ``f`` is in each bin of ``f_bins``.
+        """
+        out = {}
+        C = nets.charge
+        for z, i in self.beads:
+            out[f"C[{z},{i}]"] = C[:, z, i]
+        D = self.problem.shape[0]
+        f = nets.f[:, D // 2:]
+        ok = self.problem.geometry.mask[D // 2:]
+        n = ok.sum()
+        for a, b in zip(self.f_bins, self.f_bins[1:]):
+            out[f"P(f in [{a:g},{b:g}))"] = (((f >= a) & (f < b)) & ok).sum(axis=(1, 2)) / n
+        return out
+
+    def diagnose(self, traces, cost, starts=None):
+        """Diagnostics of stored states (module docstring, "Diagnostics").
+
+        Parameters
+        ----------
+        traces : dict of str -> numpy.ndarray, shape (chains, per_chain)
+            :meth:`traces` of each chain's stored networks.
+        cost : dict
+            ``steps``, ``seconds``, ``cpu_seconds``, ``stuck_steps`` of all chains.
+        starts : list of str, optional
+            How each chain started.
+
+        Returns
+        -------
+        dict
+            ``chains``, ``per_chain``, costs, ``quantities`` (:func:`granlp.diagnostics.summarize`),
+            the verdict (:func:`granlp.diagnostics.chain_verdict`: ``max_rhat``,
+            ``min_ess_bulk``, ``min_ess_tail``, ``converged``), ``min_ess_per_second``
+            and ``sweeps_per_ess``; or a ``note`` with fewer than 4 states per chain.
+        """
+        first = next(iter(traces.values()))
+        chains, per = first.shape
+        cpu = cost.get("cpu_seconds", 0.0)
+        steps = cost.get("steps", 0)
+        d = {"chains": chains, "per_chain": per, "steps": steps, "seconds": cost.get("seconds", 0.0),
+             "cpu_seconds": cpu, "steps_per_second": steps / cpu if cpu > 0 else math.inf,
+             "stuck_steps": cost.get("stuck_steps", 0)}
+        if starts is not None:
+            d["starts"] = list(starts)
+        if self.tuned is not None:
+            d["tuned"] = dict(self.tuned)
+        if per < 4:
+            d["note"] = "fewer than 4 networks per chain: no R-hat / ESS"
+            return d
+        summ = summarize({k: v for k, v in traces.items() if np.ptp(v) > 0})
+        d["quantities"] = summ
+        d.update(chain_verdict(summ, self.rhat_warn))
+        es = d["min_ess_bulk"]
+        d["min_ess_per_second"] = es / cpu if cpu > 0 and es == es else math.nan
+        # cost of one effective sample in sweeps (n_beads steps) of the stored part of the chains
+        sweeps = chains * per * self.thin / max(self.problem.n_beads, 1)
+        d["sweeps_per_ess"] = sweeps / es if es == es and es > 0 else math.nan
+        return d
 
     def run(self, count, seed=None, progress=False):
         """Run the chains and return ``count`` verified networks (module docstring).
@@ -544,100 +860,22 @@ class UniformSampler(Sampler):
             Networks returned; each chain stores ``ceil(count / chains)``.
         seed : int, SeedSequence, Generator or None
         progress : bool
-            Unused (the chains run in compiled code), accepted for the common protocol.
+            Progress bar in sweeps (burn-in and sampling), shown once the chains
+            have run for 2 s.
 
         Returns
         -------
         Networks
-            ``sampler="uniform"``; ``info`` holds the options and ``diagnostics``.
+            ``sampler="uniform"``, chain by chain; ``info`` holds the options and
+            ``diagnostics`` (also in ``self.diagnostics``).
 
         Warns
         -----
         ConvergenceWarning
-            When the largest R-hat of the diagnosed quantities exceeds ``rhat_warn``.
+            When the largest R-hat of the diagnosed quantities exceeds ``rhat_warn``;
+            its message is the one-line verdict
+            (:func:`granlp.diagnostics.convergence_verdict`).
         """
-        count = int(count)
-        if count < 1:
-            raise ValueError("count must be >= 1")
-        root = seed_sequence(seed)
-        kids = np.random.SeedSequence(root.entropy, spawn_key=root.spawn_key).spawn(self.chains)
-        per = -(-count // self.chains)
-        self._warm()
-        states, stuck, secs, cpu, starts = [], 0, 0.0, 0.0, []
-        for c_ss in kids:
-            out, st, dt, dc, how = self._chain(c_ss, per)
-            starts.append(how)
-            states.append(out)
-            stuck += st
-            secs += dt
-            cpu += dc
-        P = np.stack(states)  # (chains, per, D, W)
-        forces = [np.zeros(P.shape) for _ in range(4)]
-        for c in range(self.chains):
-            for k in range(per):
-                for a, b in zip(forces, self.forces(P[c, k])):
-                    a[c, k] = b
-        chain_idx = np.repeat(np.arange(self.chains), per)
-        step_idx = np.tile(self.burn_in + self.thin * (1 + np.arange(per)), self.chains)
-        flat = [a.reshape((-1,) + a.shape[2:]) for a in forces]
-        all_nets = Networks(self.problem, *flat, sampler=self.name, seed=seed_record(root),
-                            effort={"chain": chain_idx, "step": step_idx}, info=self.options())
-        verify(all_nets)
-        diag = self._diagnose(all_nets, per, secs, cpu, stuck)
-        diag["starts"] = starts
-        self.diagnostics = diag
-        nets = all_nets[:count] if count < len(all_nets) else all_nets
-        nets.info = dict(self.options(), diagnostics=diag)
-        if diag.get("max_rhat", 0.0) > self.rhat_warn:
-            warnings.warn(
-                f"uniform sampler: largest R-hat {diag['max_rhat']:.3f} > {self.rhat_warn} "
-                f"(smallest bulk ESS {diag['min_ess_bulk']:.1f}); the chains have not converged: "
-                "raise --burn-in / --thin / --count", ConvergenceWarning, stacklevel=2)
+        nets = super().run(count, seed=seed, progress=progress)
+        self.diagnostics = nets.info["diagnostics"]
         return nets
-
-    def sample(self, count, seed=None, start=0, progress=False):
-        """Yield the networks of :meth:`run` one at a time (all chains are run first)."""
-        nets = self.run(start + count, seed=seed)
-        for k in range(start, start + int(count)):
-            yield nets[k]
-
-    def _draw(self, rng):
-        out = self._chain(rng.bit_generator.seed_seq, 1)[0]
-        return self.forces(out[0]), {"steps": self.burn_in + self.thin}
-
-    # -- diagnostics ----------------------------------------------------------------
-    def traces(self, nets, per):
-        """Diagnosed quantities of ``nets`` (chain-major, ``per`` per chain) as ``(chains, per)`` arrays."""
-        m = len(nets) // per
-        out = {}
-        C = nets.charge
-        for z, i in self.beads:
-            out[f"C[{z},{i}]"] = C[:, z, i].reshape(m, per)
-        D = self.problem.shape[0]
-        f = nets.f[:, D // 2:]
-        ok = self.problem.geometry.mask[D // 2:]
-        n = ok.sum()
-        for a, b in zip(self.f_bins, self.f_bins[1:]):
-            frac = (((f >= a) & (f < b)) & ok).sum(axis=(1, 2)) / n
-            out[f"P(f in [{a:g},{b:g}))"] = frac.reshape(m, per)
-        return out
-
-    def _diagnose(self, nets, per, secs, cpu, stuck):
-        steps = self.chains * (self.burn_in + per * self.thin)
-        d = {"chains": self.chains, "per_chain": per, "steps": steps, "seconds": secs, "cpu_seconds": cpu,
-             "steps_per_second": steps / cpu if cpu > 0 else math.inf, "stuck_steps": stuck}
-        if per < 4:
-            d["note"] = "fewer than 4 networks per chain: no R-hat / ESS"
-            return d
-        quantities = {k: v for k, v in self.traces(nets, per).items() if np.ptp(v) > 0}
-        summ = summarize(quantities)
-        d["quantities"] = summ
-        rh = [v["rhat"] for v in summ.values() if v["rhat"] == v["rhat"]]
-        es = [v["ess_bulk"] for v in summ.values() if v["ess_bulk"] == v["ess_bulk"]]
-        d["max_rhat"] = max(rh) if rh else math.nan
-        d["min_ess_bulk"] = min(es) if es else math.nan
-        d["min_ess_per_second"] = d["min_ess_bulk"] / cpu if cpu > 0 and es else math.nan
-        # cost of one effective sample in sweeps (n_beads steps) of the stored part of the chains
-        sweeps = self.chains * per * self.thin / max(self.problem.n_beads, 1)
-        d["sweeps_per_ess"] = sweeps / d["min_ess_bulk"] if es and d["min_ess_bulk"] > 0 else math.nan
-        return d

@@ -38,7 +38,7 @@ import numpy as np
 
 from ..errors import InvalidParameterError
 from ..options import Option
-from .base import Sampler
+from .base import IndependentSampler
 
 __all__ = ["VertexSampler", "OBJECTIVES", "duplicate_vertices"]
 
@@ -46,7 +46,7 @@ __all__ = ["VertexSampler", "OBJECTIVES", "duplicate_vertices"]
 OBJECTIVES = ("p", "all", "p-raw")
 
 
-class VertexSampler(Sampler):
+class VertexSampler(IndependentSampler):
     """Random-objective vertices of the whole-network LP.
 
     Parameters

@@ -1,0 +1,181 @@
+"""Chain samplers: continued chains, the chain result, the ensemble's chains, the verdict."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import granlp as gl
+from granlp.diagnostics import ConvergenceWarning, chain_verdict, convergence_verdict, ess, summarize
+from granlp.ensemble import load_result, run_ensemble
+from granlp.observables import ChargeDistribution, StressField
+from granlp.samplers import ChainSampler, IndependentSampler
+
+
+def _sampler(**kw):
+    opts = dict(chains=2, thin=5, burn_in=20, refresh=10)
+    opts.update(kw)
+    return gl.UniformSampler(gl.Problem.create(gl.slab(6, 10), 0.4), **opts)
+
+
+def _quiet(fn, *a, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        return fn(*a, **kw)
+
+
+def _obs():
+    return {"f": ChargeDistribution(), "stress": StressField()}
+
+
+def test_two_kinds():
+    assert isinstance(_sampler(), ChainSampler) and not isinstance(_sampler(), IndependentSampler)
+    for cls in (gl.SequentialBuilder, gl.ExactSampler, gl.VertexSampler, gl.QModelSampler):
+        assert issubclass(cls, IndependentSampler)
+    assert "ConvergenceWarning" in gl.__all__ and gl.ConvergenceWarning is ConvergenceWarning
+
+
+@pytest.mark.parametrize("direction", ["coordinate", "mixed", "hitrun"])
+def test_segments_continue_the_chain_bit_for_bit(direction):
+    # refresh = 10 steps: the schedule cuts the chain at refresh steps, and the
+    # segments run one after the other give the one long run exactly
+    s = _sampler(direction=direction)
+    plan = s.schedule(0, 9, pieces=5)
+    assert len(plan) > 1 and sum(nb for nb, _ in plan) == 20 and sum(nk for _, nk in plan) == 9
+    whole = s.start_chain(np.random.SeedSequence(5))
+    one = s.advance(whole, 20, 9)
+    st = s.start_chain(np.random.SeedSequence(5))
+    parts = [s.advance(st, nb, nk) for nb, nk in plan]
+    assert np.array_equal(np.concatenate(parts), one)
+    assert st["step"] == whole["step"] == 20 + 9 * 5
+
+
+def test_run_is_run_chains_and_sample_and_progress():
+    s = _sampler()
+    nets = _quiet(s.run, 17, seed=3)
+    res = _quiet(s.run_chains, 9, seed=3, progress=True)  # progress cuts the chains into segments
+    assert len(res) == 9 and res.x.shape == (2, 9, 10, 6)
+    all_nets = res.networks()
+    assert np.array_equal(all_nets.q1[:17], nets.q1) and np.array_equal(all_nets.s2[:17], nets.s2)
+    gen = gl.Networks.concatenate(list(_quiet(lambda: list(s.sample(17, seed=3)))))
+    assert np.array_equal(gen.q1, nets.q1) and np.array_equal(gen.effort["step"], nets.effort["step"])
+    # discard / thin act per chain on the stored states
+    part = res.networks(discard=3, thin=2)
+    assert len(part) == 2 * 3 and np.array_equal(part.q1[:3], all_nets.q1[3:9:2])
+    assert np.array_equal(part.effort["step"][:3], all_nets.effort["step"][3:9:2])
+    tr = res.traces(discard=3, thin=2)
+    assert all(v.shape == (2, 3) for v in tr.values())
+
+
+def test_extend_continues_instead_of_rerunning():
+    s = _sampler(refresh=5)  # every storing step is a refresh step: extension is exact
+    res = _quiet(s.run_chains, 6, seed=4)
+    steps = res.cost["steps"]
+    _quiet(res.extend, 6)
+    assert res.cost["steps"] == steps + 2 * 6 * 5  # no second burn-in
+    longer = _quiet(s.run_chains, 12, seed=4)
+    assert np.array_equal(res.x, longer.x)
+    assert res.diagnostics["per_chain"] == 12
+
+
+def test_ensemble_of_chains_equals_run_on_any_number_of_workers(tmp_path):
+    s = _sampler()
+    nets = _quiet(s.run, 17, seed=3)
+    ref = _obs()
+    for o in ref.values():
+        o.accumulate(nets)
+    one = _quiet(run_ensemble, s, _obs(), 17, seed=3, workers=1, chunk_size=3, progress=False)
+    two = _quiet(run_ensemble, s, _obs(), 17, seed=3, workers=2, chunk_size=3, progress=False)
+    for r in (one, two):
+        assert r.count == 17
+        # the same networks (the ensemble puts them in jackknife groups by chunk)
+        assert np.array_equal(r["f"].state["counts"].sum(axis=0), ref["f"].state["counts"].sum(axis=0))
+        assert r.diagnostics["max_rhat"] == s.diagnostics["max_rhat"]
+    for k, v in one["stress"].state.items():
+        assert np.array_equal(v, two["stress"].state[k], equal_nan=True), k
+    assert np.array_equal(one["f"].state["counts"], two["f"].state["counts"])
+    # interrupted after two chunks, then resumed: the same result and verdict
+    ck = tmp_path / "ck.pkl"
+    with pytest.raises(KeyboardInterrupt):
+        _quiet(run_ensemble, s, _obs(), 17, seed=3, workers=1, chunk_size=3, checkpoint=ck, checkpoint_every=0,
+               progress=False, _stop_after=2)
+    back = _quiet(run_ensemble, s, _obs(), 17, seed=3, workers=1, chunk_size=3, checkpoint=ck, resume=True,
+                  progress=False)
+    assert np.array_equal(back["f"].state["counts"], one["f"].state["counts"])
+    assert back.diagnostics["max_rhat"] == one.diagnostics["max_rhat"]
+    assert load_result(ck).verdict() == one.verdict()
+
+
+def test_ensemble_gives_one_verdict(recwarn):
+    s = _sampler(thin=1, burn_in=0)  # far too short: not converged
+    warnings.simplefilter("always", ConvergenceWarning)
+    res = run_ensemble(s, _obs(), 40, seed=1, workers=1, chunk_size=4, progress=False)
+    got = [w for w in recwarn if issubclass(w.category, ConvergenceWarning)]
+    assert len(got) == 1 and str(got[0].message) == res.verdict()
+    assert res.verdict().startswith("uniform chains: NOT converged (max R-hat")
+
+
+def test_verdict_line():
+    rng = np.random.default_rng(0)
+    good = summarize({"x": rng.normal(size=(4, 500))})
+    d = dict(chain_verdict(good), chains=4, per_chain=500)
+    assert d["converged"] and d["min_ess_tail"] > 100
+    line = convergence_verdict(d, label="uniform chains")
+    assert line.startswith("uniform chains: converged (max R-hat 1.0") and "of 2000" in line
+    stuck = np.cumsum(rng.normal(size=(4, 200)), axis=1) + 10 * np.arange(4)[:, None]
+    bad = dict(chain_verdict(summarize({"y": stuck})), chains=4, per_chain=200)
+    assert not bad["converged"] and bad["worst"] == "y"
+    assert convergence_verdict(bad).startswith("chains: NOT converged") and "for y" in convergence_verdict(bad)
+    assert "no convergence verdict" in convergence_verdict({"note": "fewer than 4 networks per chain"})
+
+
+def test_tail_ess_sees_a_sticky_tail():
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=(4, 1000))
+    assert ess(x, "tail") > 1000
+    # the upper tail visited in long blocks only: the bulk mixes, the tail does not
+    y = x.copy()
+    y[:, 400:520] = 3.0 + 0.01 * rng.normal(size=(4, 120))
+    assert ess(y, "tail") < 0.2 * ess(x, "tail")
+
+
+def test_cli_prints_one_verdict_line(tmp_path, capsys):
+    from granlp.cli import main
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ConvergenceWarning)  # the command line prints it, it does not warn
+        assert main(["sample", "--sampler", "uniform", "--width", "6", "--depth", "10", "--mu", "0.4", "--count", "8",
+                     "--thin", "5", "--burn-in", "20", "--seed", "1", "--out", str(tmp_path / "u.npz"),
+                     "--no-progress"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[-1].startswith("uniform chains: ") and "R-hat" in out[-1]
+
+
+def test_adaptive_burn_in_and_thin_from_the_measured_autocorrelation():
+    s = _sampler(thin=None, burn_in=None, refresh=None)  # the default: measured
+    N = s.problem.n_beads
+    nets = _quiet(s.run, 40, seed=2)
+    t = s.diagnostics["tuned"]
+    assert t["passed"] and t["pilot_rhat"] <= 1.05
+    assert t["thin"] == s.thin and t["thin"] % N == 0 and t["thin"] >= N * t["tau_sweeps"]
+    assert t["burn_in"] == s.burn_in == t["pilot_sweeps"] * N
+    assert t["pilot_sweeps"] // 2 >= 10 * t["tau_sweeps"]
+    assert nets.info["thin"] is None and s.options()["burn_in"] is None
+    assert nets.effort["step"][0] == t["burn_in"] + t["thin"]
+    # thinning by the autocorrelation time: the stored networks are nearly independent
+    assert s.diagnostics["min_ess_bulk"] > 0.4 * 40
+    # the ensemble runs the same pilot and then the same chains
+    ref = ChargeDistribution()
+    ref.accumulate(nets)
+    fresh = _sampler(thin=None, burn_in=None, refresh=None)
+    res = _quiet(run_ensemble, fresh, {"f": ChargeDistribution()}, 40, seed=2, workers=1, chunk_size=5, progress=False)
+    assert np.array_equal(res["f"].state["counts"].sum(axis=0), ref.state["counts"].sum(axis=0))
+    assert res.diagnostics["tuned"] == t
+
+
+def test_adaptive_pilot_is_at_least_the_given_burn_in():
+    s = _sampler(thin=None, burn_in=6000, refresh=None)
+    _quiet(s.run, 8, seed=2)
+    assert s.tuned["burn_in"] == s.burn_in >= 6000 and s.options()["burn_in"] == 6000
+    _quiet(s.run, 8, seed=2)  # a second run tunes afresh from the same floor
+    assert s.burn_in == s.tuned["burn_in"] and s.tuned["pilot_sweeps"] * s.problem.n_beads <= max(6000, s.burn_in)
