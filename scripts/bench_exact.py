@@ -1,16 +1,17 @@
 #!/usr/bin/env python
-"""Benchmark and dead-end study of the exact sequential sampler (issue 4).
+"""Benchmark and dead-end study of the exact sequential sampler.
 
-Speed (default): seconds per network of
+Speed (default): seconds per verified network (``sampler.run``, the shared checker
+included) of the exact sampler with its defaults (the exact measure) and of the
+faithful builder, in the same process, on 15 x 1000 and 50 x 100 slabs at
+mu = 0.1, 0.2, 0.4, 0.6, their ratio, and per exact network the dead ends of the
+one-layer window, the membership tests, the LP solves and the whole-network LPs.
+``--baseline PATH`` measures the same rows with the granlp tree at ``PATH`` in a
+subprocess, interleaved row by row, and prints the speed-up.  One process: the
+figures are per core; other jobs on the machine perturb them (say so when quoting).
 
-- the exact sampler on 15 x 1000 slabs: one-layer window with each fallback
-  (exact, the default: the whole-network exact measure; certify; lp; redraw), and
-  the certified two-layer window,
-- the exact sampler by LP over the whole remaining network on a 15 x 100 slab,
-
-each next to the faithful builder (cone schedule, defaults) timed in the same run on
-the same geometry, and the ratio.  One process: the figures are per core; other
-jobs on the machine perturb them (say so when quoting).
+Fallbacks (``--fallbacks``): each fallback (exact, certify, lp, redraw) and the
+certified two-layer window at 15 x 1000, and the LP-exact sampler at 15 x 100.
 
 Study (``--study``): on seeded ensembles,
 
@@ -22,7 +23,8 @@ Study (``--study``): on seeded ensembles,
 History (``--history``): along networks drawn by the propagation sampler, how often
 the exact window-(K+1) interval (LP) is tighter than the window-K one, K = 1, 2, 3.
 
-    python scripts/bench_exact.py [--networks 20] [--mu 0.2 0.4 0.6]
+    python scripts/bench_exact.py [--networks 5] [--mu 0.1 0.2 0.4 0.6] [--baseline /path/to/other/granlp]
+    python scripts/bench_exact.py --fallbacks [--networks 20] [--mu 0.2 0.4 0.6]
     python scripts/bench_exact.py --study [--study-networks 100]
     python scripts/bench_exact.py --history [--history-networks 3]
 """
@@ -43,10 +45,86 @@ def per_net(fn, seeds):
     return (time.perf_counter() - t0) / len(seeds), out
 
 
-def speed(args):
+#: The table's rows: (geometry name, width, depth).
+SIZES = (("15x1000", 15, 1000), ("50x100", 50, 100))
+
+
+def _verified_seconds(sampler, count, seed):
+    """Seconds per verified network of ``sampler.run`` (checker included), and the networks."""
+    t0 = time.perf_counter()
+    nets = sampler.run(count, seed=seed)
+    return (time.perf_counter() - t0) / count, nets
+
+
+def table_row(width, depth, mu, n_exact, n_faithful, seed):
+    """One row of the table: faithful and exact seconds per verified network, dead ends, tests."""
+    import warnings
+
+    pb = gl.Problem.create(gl.slab(width, depth), mu)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        tf, _ = _verified_seconds(gl.SequentialBuilder(pb), n_faithful, seed)
+        te, nets = _verified_seconds(ExactSampler(pb), n_exact, seed)
+    e = nets.effort
+    return {"faithful": tf, "exact": te, "dead_ends": float(np.mean(e["dead_ends"])),
+            "membership_tests": float(np.mean(e.get("membership_tests", [0]))),
+            "lp_calls": float(np.mean(e["lp_calls"])), "lp_whole": float(np.mean(e.get("lp_whole", [0])))}
+
+
+def _warm():
     warm = gl.Problem.create(gl.slab(5, 6), 0.3)
-    gl.SequentialBuilder(warm).build(np.random.default_rng(0))
-    ExactSampler(warm).build(np.random.default_rng(0))
+    gl.SequentialBuilder(warm).run(1, seed=0)
+    ExactSampler(warm).run(1, seed=0)
+
+
+def _baseline_rows(path, args, name, mu):
+    """The same row measured by the granlp at ``path`` (a subprocess; its numba cache in /tmp)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=path, NUMBA_CACHE_DIR=os.path.join("/tmp", "numba-cache-" + path.strip("/").replace("/", "-")))
+    w, d = dict((n, (w, d)) for n, w, d in SIZES)[name]
+    code = ("import json,sys; sys.argv=['x']; import importlib.util as u; "
+            f"spec=u.spec_from_file_location('b', {__file__!r}); b=u.module_from_spec(spec); spec.loader.exec_module(b); "
+            f"b._warm(); print(json.dumps(b.table_row({w}, {d}, {mu}, {args.networks}, {args.faithful_networks}, {args.seed})))")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def speed(args):
+    """The table: exact vs faithful seconds per verified network, dead ends and membership tests per network."""
+    _warm()
+    base = f", baseline {args.baseline} in a subprocess, interleaved" if args.baseline else ""
+    print(f"seconds per verified network (sampler.run, shared checker included), one process{base}; "
+          f"{args.networks} exact and {args.faithful_networks} faithful networks per row, best of {args.repeat}")
+    head = (f"{'size':>8} {'mu':>4} {'faithful':>9} {'exact':>9} {'ratio':>7} {'dead ends':>10} {'tests':>7} "
+            f"{'LP calls':>9} {'whole LP':>9}")
+    if args.baseline:
+        head += f" {'baseline':>9} {'speed-up':>9}"
+    print(head)
+    for name, w, d in SIZES:
+        for mu in args.mu:
+            best, bbest = None, None
+            for _ in range(args.repeat):
+                r = table_row(w, d, mu, args.networks, args.faithful_networks, args.seed)
+                best = r if best is None else {k: min(best[k], r[k]) if k in ("faithful", "exact") else r[k] for k in r}
+                if args.baseline:
+                    b = _baseline_rows(args.baseline, args, name, mu)
+                    bbest = b if bbest is None else {k: min(bbest[k], b[k]) if k in ("faithful", "exact") else b[k]
+                                                     for k in b}
+            line = (f"{name:>8} {mu:4.1f} {best['faithful']:9.4f} {best['exact']:9.4f} "
+                    f"{best['exact'] / best['faithful']:7.1f} {best['dead_ends']:10.2f} {best['membership_tests']:7.2f} "
+                    f"{best['lp_calls']:9.2f} {best['lp_whole']:9.2f}")
+            if args.baseline:
+                line += f" {bbest['exact']:9.4f} {bbest['exact'] / best['exact']:9.2f}"
+            print(line, flush=True)
+
+
+def fallbacks(args):
+    """``--fallbacks``: each fallback and the certified window at 15 x 1000, and LP-exact at 15 x 100."""
+    _warm()
     print(f"exact sampler vs faithful builder, one core, {args.networks} networks per row (seconds per network)")
     print(f"{'geometry':>10} {'mu':>4} {'method/fb':>11} {'faithful':>10} {'exact':>10} {'ratio':>7} "
           f"{'dead ends/net':>14} {'LP calls/net':>13} {'draws/bead f.':>14}")
@@ -208,8 +286,13 @@ def history_study(args):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--mu", type=float, nargs="+", default=[0.2, 0.4, 0.6])
-    ap.add_argument("--networks", type=int, default=20, help="15 x 1000 networks per mu (speed)")
+    ap.add_argument("--mu", type=float, nargs="+", default=[0.1, 0.2, 0.4, 0.6])
+    ap.add_argument("--networks", type=int, default=5, help="exact networks per row (speed)")
+    ap.add_argument("--faithful-networks", type=int, default=20, help="faithful networks per row (speed)")
+    ap.add_argument("--seed", type=int, default=2024, help="seed of every row (speed)")
+    ap.add_argument("--repeat", type=int, default=1, help="repeats per row, best kept (speed)")
+    ap.add_argument("--baseline", default=None, help="path of another granlp tree measured in the same run (speed)")
+    ap.add_argument("--fallbacks", action="store_true", help="time each fallback at 15 x 1000 instead")
     ap.add_argument("--lp-networks", type=int, default=1, help="15 x 100 LP-exact networks per mu (speed)")
     ap.add_argument("--lp-mu", type=float, nargs="*", default=[0.4], help="mu of the LP-exact timing (slow)")
     ap.add_argument("--study", action="store_true", help="run the dead-end and match studies instead")
@@ -231,6 +314,8 @@ def main():
         dead_end_study(args)
         rows_study(args)
         match_study(args)
+    elif args.fallbacks:
+        fallbacks(args)
     else:
         speed(args)
 

@@ -1,4 +1,4 @@
-"""Speed of the whole-network LP (issue 3, item 7).
+"""Speed of the whole-network LP.
 
 Prints, in one run: assembly time, and seconds per verified vertex sample (random
 objective, Gaussian on p / <C(z)>; time of ``LinearProgram.solve`` including the
@@ -63,7 +63,7 @@ def bench_one(problem, backend, method, cold, repeat, limit, seed):
 
 
 def objective_effect(W, D, mu, count, seed):
-    """How the objective's distribution shapes the vertex ensemble (issue 3, item 3)."""
+    """How the objective's distribution shapes the vertex ensemble."""
     pr = gl.Problem.create(gl.slab(W, D), mu)
     print(f"effect of the objective distribution: slab {W}x{D}, mu = {mu}, {count} vertices each (clarabel, purified)")
     print(f"{'objective':>10} {'active/N':>9} {'open/contacts':>13} {'dup':>4} {'var f (bottom)':>14} "

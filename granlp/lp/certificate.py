@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Certificate", "CertificateCheck", "verify_certificate"]
+__all__ = ["Certificate", "CertificateCheck", "verify_certificate", "verify_multipliers", "check_farkas"]
 
 
 @dataclass
@@ -117,16 +117,71 @@ def verify_certificate(program, certificate, rel_tol=1e-9):
     CertificateCheck
         Also stored in ``certificate.check``.
     """
-    F = program.formulation
-    y_eq = np.asarray(certificate.y_eq, dtype=float)
-    y_ex = np.asarray(certificate.y_extra, dtype=float)
     E, elo, ehi = program.extra_rows()
-    b = F.row_lo[: F.n_eq]
-    A_eq = F.A[: F.n_eq]
-    fixed = program.fixed_beads()
-    vfix = program.fixed_values()
-    load = F.layer_load[F.bead_z]
-    a1, b1, a2, b2 = (F.slopes[:, j] for j in range(4))  # per-bead cones
+    best = verify_multipliers(program.formulation, certificate.y_eq, program.fixed_beads(), program.fixed_values(),
+                              certificate.y_extra, (E, elo, ehi), rel_tol)
+    certificate.check = best
+    return best
+
+
+def verify_multipliers(formulation, y_eq, fixed, fixed_values, y_extra=None, extra=None, rel_tol=1e-9):
+    """The Farkas check of the module docstring on granlp's own matrices.
+
+    Parameters
+    ----------
+    formulation : Formulation
+    y_eq : numpy.ndarray, shape (3N,)
+        Multipliers of the equilibrium rows (physical units); rows outside the
+        certificate's support are zero.
+    fixed : numpy.ndarray of bool, shape (N,)
+        Beads held at ``fixed_values``.
+    fixed_values : numpy.ndarray, shape (N, 4)
+        Their ``(q1, q2, s1, s2)``.
+    y_extra : numpy.ndarray, optional, shape (n_extra,)
+    extra : tuple, optional
+        ``(E, lo, hi)``: extra rows (sparse, physical) and their bounds.
+    rel_tol : float
+
+    Returns
+    -------
+    CertificateCheck
+        The better of the two signs of ``y``.
+    """
+    F = formulation
+    return check_farkas(F.A[: F.n_eq], F.row_lo[: F.n_eq], y_eq, F.slopes, F.layer_load[F.bead_z], fixed,
+                        fixed_values, y_extra, extra, rel_tol)
+
+
+def check_farkas(A_eq, b, y_eq, slopes, load, fixed, fixed_values, y_extra=None, extra=None, rel_tol=1e-9):
+    """The Farkas check on a block of granlp's matrices (all beads, or the columns a certificate touches).
+
+    Parameters
+    ----------
+    A_eq : scipy.sparse matrix, shape (m, 4n)
+        Equilibrium rows (physical) on the columns of ``n`` beads; every column of a
+        bead outside the block must be zero in the rows of the certificate.
+    b : numpy.ndarray, shape (m,)
+        Their right-hand sides.
+    y_eq : numpy.ndarray, shape (m,)
+    slopes : numpy.ndarray, shape (n, 4)
+        The beads' cone slopes.
+    load : numpy.ndarray, shape (n,)
+        ``U_k``: a bound on every vertical force of bead ``k`` (its layer's load).
+    fixed, fixed_values, y_extra, extra, rel_tol
+        As :func:`verify_multipliers` (for the ``n`` beads).
+
+    Returns
+    -------
+    CertificateCheck
+    """
+    import scipy.sparse as sp
+
+    y_eq = np.asarray(y_eq, dtype=float)
+    y_ex = np.zeros(0) if y_extra is None else np.asarray(y_extra, dtype=float)
+    E, elo, ehi = extra if extra is not None else (sp.csr_matrix((0, A_eq.shape[1])), np.zeros(0), np.zeros(0))
+    fixed = np.asarray(fixed, dtype=bool)
+    vfix = np.asarray(fixed_values, dtype=float)
+    a1, b1, a2, b2 = (slopes[:, j] for j in range(4))  # per-bead cones
     best = None
     for sign in (1.0, -1.0):
         ye, yx = sign * y_eq, sign * y_ex.copy()
@@ -164,5 +219,4 @@ def verify_certificate(program, certificate, rel_tol=1e-9):
                                lower=lower, upper=upper, margin=margin, relative=float(rel))
         if best is None or (chk.ok and not best.ok) or (chk.ok == best.ok and chk.relative > best.relative):
             best = chk
-    certificate.check = best
     return best

@@ -35,7 +35,7 @@ far still has a completion.  Two ways to compute that interval:
     Exact: ``min`` and ``max`` of ``p`` by linear programming (HiGHS
     primal simplex,
     warm-started across the beads of a layer) over the next ``lp_window`` layers
-    (``None``: the whole remaining network, the reference of issue 4), every drawn
+    (``None``: the whole remaining network, the exact reference), every drawn
     bead fixed.  The interval is intersected with the exact ``K = 1`` interval and the
     bead's own box (exact arithmetic), so LP round-off can never put a bead outside
     its contact law.
@@ -54,7 +54,7 @@ per 15 x 1000 network at mu = 0.2, 12 at mu = 0.4, none at mu = 0.6).  What then
 ``fallback="exact"`` (default with ``method="propagate"``)
     exact rejection sampling with lazy membership tests, so that every kept ``p``
     is uniform on its *whole-network* conditional interval ``I`` (the sequential
-    exact measure of issue 4).  Each value is a proposal, uniform in its window
+    exact measure).  Each value is a proposal, uniform in its window
     interval (which contains ``I``); it is kept iff it lies in ``I``.  A complete
     network proves all its draws in their ``I``.  At a dead end the first draw
     outside its ``I`` is located by membership tests on prefixes (galloping back,
@@ -107,188 +107,24 @@ import math
 import time
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..equations import p_interval_k, p_interval_lin, vertex_base, vertex_split
 from ..errors import BuilderStalledError, InvalidParameterError, SolverError
 from ..lp.formulation import Formulation
-from ..lp.backends.highs import new_highs
+from ..lp.backends.highs import FreshWindow, HighsWindow
 from ..options import Option
 from ._tvpi import general_window_kernel
 from ._propagate import CERT_EFFORT_FIELDS, DEAD_END, EFFORT_FIELDS, NEED_LP, OK, certify_kernel, window_kernel
 from .base import IndependentSampler
 
-__all__ = ["ExactSampler", "WindowLP", "METHODS", "FALLBACKS"]
+#: The window LP of one position, built fresh (:class:`granlp.lp.backends.highs.FreshWindow`).
+WindowLP = FreshWindow
+
+__all__ = ["ExactSampler", "WindowLP", "METHODS", "FALLBACKS", "ExactRejection", "LPLayers", "DeadEndLoop",
+           "RaiseFallback", "LPFallback", "RedrawFallback", "CertifyFallback", "FALLBACK_STRATEGIES"]
 
 METHODS = ("propagate", "certify", "lp")
 FALLBACKS = ("exact", "lp", "certify", "redraw", "raise")
-
-
-class WindowLP:
-    """The LP of layers ``z .. zb`` of a network with everything above fixed.
-
-    A thin private adapter over :class:`granlp.lp.formulation.Formulation` (the rows
-    and their scaling come from there; nothing of the physics is re-written): the
-    rows of the beads of layers ``z .. zb`` (eq. 4 and the cone), the columns of the
-    beads of layers ``z - 1 .. zb``, layer ``z - 1`` fixed at the given forces, in
-    the formulation's scaled units, solved by HiGHS primal simplex and re-solved
-    warm after each bound or objective change.
-
-    Parameters
-    ----------
-    form : Formulation
-    z, zb : int
-        First and last layer of the window (``0 <= z <= zb < depth``).
-    forces : tuple of four (depth, width) arrays
-        ``q1, q2, s1, s2``; only layer ``z - 1`` is read.
-    tol : float
-        HiGHS primal and dual feasibility tolerance (scaled units).
-    """
-
-    def __init__(self, form, z, zb, forces, tol=1e-9):
-        import highspy
-
-        F = form
-        g = F.problem.geometry
-        self.form = F
-        self.z, self.zb = z, zb
-        bz = F.bead_z
-        rows_b = np.nonzero((bz >= z) & (bz <= zb))[0]
-        cols_b = np.nonzero((bz >= max(z - 1, 0)) & (bz <= zb))[0]
-        rows = np.concatenate([(3 * rows_b[:, None] + np.arange(3)).ravel(),
-                               F.n_eq + (4 * rows_b[:, None] + np.arange(4)).ravel()])
-        cols = (4 * cols_b[:, None] + np.arange(4)).ravel()
-        self._colpos = np.full(F.n_vars, -1, dtype=np.int64)
-        self._colpos[cols] = np.arange(cols.size)
-        d = F.col_scale[cols]
-        r = F.row_scale[rows]
-        A = F.A[rows][:, cols]
-        A = (sp.diags(r) @ A @ sp.diags(d)).tocsc()
-        lo_r = F.row_lo[rows] * r
-        hi_r = F.row_hi[rows] * r
-        lo_c = F.col_lo[cols] / d
-        hi_c = F.col_hi[cols] / d
-        if z > 0:
-            q1, q2, s1, s2 = forces
-            for i in np.nonzero(g.mask[z - 1])[0]:
-                for j, arr in enumerate((q1, q2, s1, s2)):
-                    c = self._colpos[F.col(z - 1, i, j)]
-                    lo_c[c] = hi_c[c] = arr[z - 1, i] / d[c]
-        self._d = d
-        self._lo_c = lo_c
-        self._hi_c = hi_c
-        h = new_highs(highspy)
-        h.setOptionValue("output_flag", False)
-        h.setOptionValue("log_to_console", False)
-        h.setOptionValue("presolve", "off")
-        h.setOptionValue("solver", "simplex")
-        # primal simplex: a change of objective keeps the basis primal feasible;
-        # measured 10x faster than dual simplex on these re-solves
-        h.setOptionValue("simplex_strategy", 4)
-        h.setOptionValue("threads", 1)
-        h.setOptionValue("primal_feasibility_tolerance", tol)
-        h.setOptionValue("dual_feasibility_tolerance", tol)
-        lp = highspy.HighsLp()
-        n = cols.size
-        lp.num_col_ = n
-        lp.num_row_ = rows.size
-        lp.col_cost_ = np.zeros(n)
-        lp.col_lower_ = np.where(np.isfinite(lo_c), lo_c, -highspy.kHighsInf)
-        lp.col_upper_ = np.where(np.isfinite(hi_c), hi_c, highspy.kHighsInf)
-        lp.row_lower_ = np.where(np.isfinite(lo_r), lo_r, -highspy.kHighsInf)
-        lp.row_upper_ = np.where(np.isfinite(hi_r), hi_r, highspy.kHighsInf)
-        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-        lp.a_matrix_.start_ = A.indptr
-        lp.a_matrix_.index_ = A.indices
-        lp.a_matrix_.value_ = A.data
-        h.passModel(lp)
-        self._h = h
-        self._hs = highspy
-        self._cost_cols = np.zeros(0, dtype=np.int32)
-        self._presolve = False
-        self.calls = 0
-        self.seconds = 0.0
-
-    def _c(self, z, i, j):
-        return int(self._colpos[self.form.col(z, i, j)])
-
-    def fix(self, z, i, s1, s2):
-        """Fix the horizontal forces ``s1, s2`` of bead ``(z, i)`` (physical units)."""
-        for j, v in ((2, s1), (3, s2)):
-            c = self._c(z, i, j)
-            self._h.changeColBounds(c, v / self._d[c], v / self._d[c])
-
-    def _run(self):
-        t0 = time.perf_counter()
-        self._h.run()
-        self.seconds += time.perf_counter() - t0
-        self.calls += 1
-        st = self._h.getModelStatus()
-        ok = self._hs.HighsModelStatus
-        if st == ok.kOptimal:
-            return True
-        if st == ok.kInfeasible:
-            return False
-        if self._presolve:
-            # presolve may stop at "infeasible or unbounded" (or unknown): decide without it
-            self._h.setOptionValue("presolve", "off")
-            self._presolve = False
-            try:
-                return self._run()
-            finally:
-                self._h.setOptionValue("presolve", "on")
-                self._presolve = True
-        raise SolverError(f"HiGHS returned {self._h.modelStatusToString(st)} on a window LP")
-
-    def _set_cost(self, cols, vals):
-        h = self._h
-        if self._cost_cols.size:
-            h.changeColsCost(self._cost_cols.size, self._cost_cols, np.zeros(self._cost_cols.size))
-        cols = np.asarray(cols, dtype=np.int32)
-        h.changeColsCost(cols.size, cols, np.asarray(vals, dtype=float))
-        self._cost_cols = cols
-
-    def feasible(self):
-        """Whether the window has a point (zero objective)."""
-        self._set_cost([], [])
-        self._h.changeObjectiveSense(self._hs.ObjSense.kMinimize)
-        return self._run()
-
-    def for_feasibility(self):
-        """Switch to dual simplex with presolve, for a single feasibility solve.
-
-        Measured 15-35 % faster than the primal simplex kept for repeated min/max
-        (window LPs of the exact fallback's membership tests).
-        """
-        self._h.setOptionValue("simplex_strategy", 1)
-        self._h.setOptionValue("presolve", "on")
-        self._presolve = True
-        return self
-
-    def unfix(self, z, i):
-        """Release bead ``(z, i)``'s horizontal forces to their bounds of the formulation."""
-        for j in (2, 3):
-            c = self._c(z, i, j)
-            self._h.changeColBounds(c, self._lo_c[c], self._hi_c[c])
-
-    def p_value(self, z, i):
-        """``p = s1 - s2`` of bead ``(z, i)`` in the last solution (physical units)."""
-        x = self._h.getSolution().col_value
-        c1, c2 = self._c(z, i, 2), self._c(z, i, 3)
-        return x[c1] * self._d[c1] - x[c2] * self._d[c2]
-
-    def p_range(self, z, i):
-        """``(min, max)`` of ``p = s1 - s2`` of bead ``(z, i)`` over the window, or None if infeasible."""
-        c1, c2 = self._c(z, i, 2), self._c(z, i, 3)
-        d1, d2 = self._d[c1], self._d[c2]
-        self._set_cost([c1, c2], [d1, -d2])
-        out = []
-        for sense in (self._hs.ObjSense.kMinimize, self._hs.ObjSense.kMaximize):
-            self._h.changeObjectiveSense(sense)
-            if not self._run():
-                return None
-            out.append(self._h.getInfo().objective_function_value)
-        return out[0], out[1]
 
 
 class ExactSampler(IndependentSampler):
@@ -389,6 +225,7 @@ class ExactSampler(IndependentSampler):
                                         "upper-right column = upper-left column + 1")
         self._vcoef = np.ascontiguousarray(problem.interval_coefficients, dtype=float)
         self._form = Formulation(problem)
+        self._windows = {}
         F = self._form
         A = F.A.tocsr()
         self._csr = (A.indptr.astype(np.int64), A.indices.astype(np.int64), A.data.astype(float),
@@ -399,6 +236,12 @@ class ExactSampler(IndependentSampler):
                         np.ascontiguousarray(ul), np.ascontiguousarray(ur),
                         np.ascontiguousarray(g.lid, dtype=float), float(g.weight),
                         np.ascontiguousarray(problem.slopes, dtype=float))
+
+    def __getstate__(self):
+        # the persistent HiGHS window models are rebuilt where the sampler is unpickled
+        state = dict(self.__dict__)
+        state["_windows"] = {}
+        return state
 
     OPTIONS = (
         Option("method", str, "propagate", "conditional interval: exact one-layer window by propagation, exact "
@@ -473,7 +316,7 @@ class ExactSampler(IndependentSampler):
 
         For each bead, in the visiting order ``start, direction``, the ``min`` and
         ``max`` of its ``p`` over every network that agrees with the beads drawn
-        before it (the reference interval of issue 4, :class:`WindowLP` over the whole
+        before it (the reference interval, :class:`WindowLP` over the whole
         remaining network, HiGHS primal simplex, round-off about ``1e-9 <C>``).
         Under the exact sequential measure the positions
         ``u = (p - lo) / (hi - lo)`` are independent and uniform on ``[0, 1]``: a
@@ -526,14 +369,7 @@ class ExactSampler(IndependentSampler):
         (:func:`granlp.equations.vertex_base`, ``p_interval_lin`` / ``p_interval_k``).
         """
         g = self.problem.geometry
-        q1, q2, s1, s2 = arrays[:4]
-        if z == 0:
-            Q1 = Q2 = 0.5 * g.lid[i]
-            S1 = S2 = 0.0
-        else:
-            a, b = g.upper_left[z, i], g.upper_right[z, i]
-            Q1, S1 = (q1[z - 1, a], s1[z - 1, a]) if a >= 0 else (0.0, 0.0)
-            Q2, S2 = (q2[z - 1, b], s2[z - 1, b]) if b >= 0 else (0.0, 0.0)
+        Q1, Q2, S1, S2 = self._form.incoming(z, i, *arrays[:4])
         Sigma = S1 + S2
         vc = self.problem.interval_coefficients[z, i]
         kap = float(vc[1])
@@ -682,13 +518,22 @@ class ExactSampler(IndependentSampler):
         eff["witness_draws"] += int(keff[0]) + int(ckeff[0])
         return work if ok else None
 
+    def _window(self, depth):
+        """The persistent window model of ``depth`` layers below the first (built once per sampler)."""
+        win = self._windows.get(depth)
+        if win is None:
+            win = self._windows[depth] = HighsWindow(self._form, depth)
+        return win
+
     def _member(self, t, orders, cum, start, direction, aux, arrays, eff):
         """Whether the first ``t`` draws have a completion of the whole network.
 
         Returns ``(ok, w)``: ``w`` is the ``p`` of the next bead (position ``t``) in a
         completion when ``ok``.  Decided by, in turn: a completion by propagation
-        (proves ``ok``); window LPs of 2 and 6 layers (HiGHS simplex; infeasible
-        proves the contrary); a completion whose first layers use the exact
+        (proves ``ok``); window LPs of 2 and 6 layers (the persistent HiGHS models of
+        :class:`~granlp.lp.backends.highs.HighsWindow`, dual simplex warm from the
+        previous test; infeasible, with its Farkas certificate verified, proves the
+        contrary); a completion whose first layers use the exact
         two-layer window (proves ``ok``); the whole remaining network by
         :class:`~granlp.lp.LinearProgram` with Clarabel (its answer
         verified: a network through the shared checker, or a Farkas certificate).
@@ -705,13 +550,13 @@ class ExactSampler(IndependentSampler):
             zb = zt + depth
             if zb >= D - 1:
                 break  # the window would be the whole remaining network: decided below
-            lp = WindowLP(self._form, zt, zb, arrays[:4]).for_feasibility()
-            for i in orders[zt][:kt]:
-                lp.fix(zt, i, arrays[2][zt, i], arrays[3][zt, i])
-            ok = lp.feasible()
-            eff["lp_calls"] += lp.calls
-            eff["lp_seconds"] += lp.seconds
-            if not ok:
+            win = self._window(depth)
+            calls, seconds = win.calls, win.seconds
+            win.load(zt, arrays[:4], orders[zt][:kt])
+            ok = win.feasible()
+            eff["lp_calls"] += win.calls - calls
+            eff["lp_seconds"] += win.seconds - seconds
+            if ok is False:  # proved by a verified Farkas certificate
                 return False, math.nan
         else:
             # both windows feasible: a completion with the exact two-layer window first
@@ -890,115 +735,214 @@ class ExactSampler(IndependentSampler):
     def build(self, rng):
         """Draw one network; returns ``(q1, q2, s1, s2, p, plo, phi, effort)`` unchecked.
 
-        ``plo, phi`` hold the interval each bead's ``p`` was drawn from.
+        ``plo, phi`` hold the interval each bead's ``p`` was drawn from.  The work is
+        done by the sampler's strategy (:attr:`strategy`): exact rejection
+        (``fallback="exact"``), LP-exact layers (``method="lp"``), or the window's
+        dead-end loop with its fallback (:class:`DeadEndLoop`).
         """
         rng = np.random.default_rng(rng)
         D, W = self.problem.shape
         start = rng.integers(0, W, size=D)
         direction = np.where(rng.random(D) < 0.5, -1, 1).astype(np.int64)
         arrays = [np.zeros((D, W)) for _ in range(7)]
-        keff = np.zeros(len(EFFORT_FIELDS), dtype=np.int64)
         eff = self._new_effort()
-        if self.fallback == "exact":
-            self._build_exact(rng, start, direction, arrays, eff)
-        elif self.method == "lp":
-            for z in range(D):
-                ok, _ = self._lp_layer(z, start, direction, rng, arrays, eff, self.lp_window, None)
-                if not ok:
-                    eff["dead_ends"] += 1
-                    raise BuilderStalledError(f"window LP infeasible at layer {z} (lp_window={self.lp_window})", eff)
-        else:
-            z = 0
-            tries = {}
-            lp_tries = {}
-            certify = self.method == "certify"
-            if certify:
-                keff = np.zeros(len(CERT_EFFORT_FIELDS), dtype=np.int64)
-            resume_k, ovr = 0, (-math.inf, math.inf)
-            while z < D:
-                if certify:
-                    z, status, kk = certify_kernel(*self._static, start, direction, rng, z, D, self.rtol,
-                                                   resume_k, ovr[0], ovr[1], self.cert_shrink, *arrays, keff)
-                    resume_k, ovr = 0, (-math.inf, math.inf)
-                    if status == NEED_LP:
-                        r = self._window2_range(z, kk, start, direction, arrays, eff)
-                        if r is not None:
-                            # keep clear of the LP's round-off (feasibility tolerance 1e-9
-                            # in units of <C>): a relative 1e-6 of the width inside
-                            d = 1e-6 * max(r[1] - r[0], 0.0)
-                            resume_k, ovr = kk, (r[0] + d, r[1] - d)
-                            continue
-                        status = DEAD_END  # no completion over two layers: a dead end
-                else:
-                    z, status = self._kernel(z, D, start, direction, rng, arrays, keff)
-                if status != DEAD_END:
-                    break
-                # a dead end at layer z: the layers above have no completion in the window
-                eff["dead_ends"] += 1
-                if self.fallback == "raise" or z == 0 or eff["fallbacks"] >= self.max_fallbacks:
-                    fields = CERT_EFFORT_FIELDS if certify else EFFORT_FIELDS
-                    eff.update({k: int(v) for k, v in zip(fields, keff) if k != "dead_ends"})
-                    raise BuilderStalledError(
-                        f"exact sampler (window {self.window}) met a dead end at layer {z}"
-                        + (" (fallback budget exhausted)" if eff["fallbacks"] >= self.max_fallbacks else ""), eff)
-                eff["fallbacks"] += 1
-                if self.fallback == "redraw" and tries.get(z, 0) < self.max_redraws:
-                    # undo the k layers above and draw them again (fresh random numbers,
-                    # same order); k grows by one every 8 tries at this layer
-                    k = min(1 + tries.get(z, 0) // 8, z)
-                    tries[z] = tries.get(z, 0) + 1
-                    eff["redraws"] += 1
-                    eff["undone_layers"] += k
-                    z -= k
-                    continue
-                if self.fallback == "certify" and not certify and tries.get(z, 0) == 0:
-                    # redraw the layer above with the exact two-layer window: its
-                    # draws then leave layer z a feasible one-layer system
-                    tries[z] = 1
-                    if self._certify_layer(z - 1, start, direction, rng, arrays, eff):
-                        eff["certified_redraws"] += 1
-                        eff["undone_layers"] += 1
-                        continue  # z is the layer after the redrawn one
-                zb = z - 1
-                # the fallback LP looks deeper than the window that dead-ended, and at
-                # least down to the layer below the dead end (one layer deeper at each
-                # repeated LP fallback for the same layer)
-                fw = max(self.fallback_window, 3) if certify else self.fallback_window
-                again = lp_tries.get(z, 0)
-                lp_tries[z] = again + 1
-
-                def bottom(zz):
-                    return min(D - 1, max(zz + fw, z + 1 + again))
-
-                while True:
-                    lp = WindowLP(self._form, zb, bottom(zb), arrays[:4])
-                    feas = lp.feasible()
-                    eff["lp_calls"] += 1
-                    if feas or zb == 0:
-                        break
-                    zb -= 1
-                if not feas:
-                    raise BuilderStalledError("no network exists for this lid (LP infeasible from the top)", eff)
-                eff["undone_layers"] += z - zb
-                eff["lp_redraws"] += 1
-                # redraw every layer from zb to z-1 with LP-exact intervals over a window
-                # reaching below the dead end: layer z is then a feasible one-layer system
-                eff["lp_calls"] -= 1  # the feasibility solve is counted again below
-                for zz in range(zb, z):
-                    if zz > zb:
-                        lp = WindowLP(self._form, zz, bottom(zz), arrays[:4])
-                    ok, _ = self._lp_layer(zz, start, direction, rng, arrays, eff, fw, lp)
-                    if not ok:
-                        raise BuilderStalledError(f"fallback LP infeasible at layer {zz}", eff)
-            lp_draws = eff["draws"]
-            fields = CERT_EFFORT_FIELDS if certify else EFFORT_FIELDS
-            eff.update({k: int(v) for k, v in zip(fields, keff) if k != "dead_ends"})
-            eff["draws"] += lp_draws
+        self.strategy.build(self, rng, start, direction, arrays, eff)
         eff["lp_seconds"] = float(eff["lp_seconds"])
         if self.record_intervals:
             self.last_intervals = (arrays[5], arrays[6])
         return (*arrays, eff)
 
+    @property
+    def strategy(self):
+        """How :meth:`build` draws a network and meets dead ends (a strategy object).
+
+        :class:`ExactRejection` for ``fallback="exact"``, :class:`LPLayers` for
+        ``method="lp"``, else a :class:`DeadEndLoop` around the fallback
+        (:class:`RaiseFallback`, :class:`RedrawFallback`, :class:`CertifyFallback`,
+        :class:`LPFallback`).
+        """
+        if self.fallback == "exact":
+            return ExactRejection()
+        if self.method == "lp":
+            return LPLayers()
+        return DeadEndLoop(FALLBACK_STRATEGIES[self.fallback]())
+
+    def _window_step(self, z, start, direction, rng, arrays, keff, certify, eff):
+        """Draw from layer ``z`` on with the window; ``(z, status)`` where it stopped (dead end or done)."""
+        D = self.problem.shape[0]
+        if not certify:
+            return self._kernel(z, D, start, direction, rng, arrays, keff)
+        resume_k, ovr = 0, (-math.inf, math.inf)
+        while True:
+            z, status, kk = certify_kernel(*self._static, start, direction, rng, z, D, self.rtol,
+                                           resume_k, ovr[0], ovr[1], self.cert_shrink, *arrays, keff)
+            if status != NEED_LP:
+                return z, status
+            r = self._window2_range(z, kk, start, direction, arrays, eff)
+            if r is None:
+                return z, DEAD_END  # no completion over two layers: a dead end
+            # keep clear of the LP's round-off (feasibility tolerance 1e-9 in units
+            # of <C>): a relative 1e-6 of the width inside
+            d = 1e-6 * max(r[1] - r[0], 0.0)
+            resume_k, ovr = kk, (r[0] + d, r[1] - d)
+
+    def _lp_recover(self, z, start, direction, rng, arrays, eff, state):
+        """The LP fallback at a dead end of layer ``z``: redraw layers ``zb .. z - 1`` LP-exactly; returns ``z``.
+
+        ``zb`` is the deepest layer above ``z`` whose upper part still has a
+        completion over the fallback window (checked by LP).
+        """
+        D = self.problem.shape[0]
+        certify = self.method == "certify"
+        zb = z - 1
+        # the fallback LP looks deeper than the window that dead-ended, and at
+        # least down to the layer below the dead end (one layer deeper at each
+        # repeated LP fallback for the same layer)
+        fw = max(self.fallback_window, 3) if certify else self.fallback_window
+        again = state["lp_tries"].get(z, 0)
+        state["lp_tries"][z] = again + 1
+
+        def bottom(zz):
+            return min(D - 1, max(zz + fw, z + 1 + again))
+
+        while True:
+            lp = WindowLP(self._form, zb, bottom(zb), arrays[:4])
+            feas = lp.feasible()
+            eff["lp_calls"] += 1
+            if feas or zb == 0:
+                break
+            zb -= 1
+        if not feas:
+            raise BuilderStalledError("no network exists for this lid (LP infeasible from the top)", eff)
+        eff["undone_layers"] += z - zb
+        eff["lp_redraws"] += 1
+        # redraw every layer from zb to z-1 with LP-exact intervals over a window
+        # reaching below the dead end: layer z is then a feasible one-layer system
+        eff["lp_calls"] -= 1  # the feasibility solve is counted again below
+        for zz in range(zb, z):
+            if zz > zb:
+                lp = WindowLP(self._form, zz, bottom(zz), arrays[:4])
+            ok, _ = self._lp_layer(zz, start, direction, rng, arrays, eff, fw, lp)
+            if not ok:
+                raise BuilderStalledError(f"fallback LP infeasible at layer {zz}", eff)
+        return z
+
     def _draw(self, rng):
         q1, q2, s1, s2, p, plo, phi, effort = self.build(rng)
         return (q1, q2, s1, s2), effort
+
+
+# ---------------------------------------------------------------------------
+# Strategies: how a network is drawn, and what happens at a dead end
+# ---------------------------------------------------------------------------
+
+
+class ExactRejection:
+    """``fallback="exact"``: lazy rejection with membership tests (:meth:`ExactSampler._build_exact`)."""
+
+    def build(self, sampler, rng, start, direction, arrays, eff):
+        """Draw a whole network into ``arrays``, effort into ``eff``."""
+        sampler._build_exact(rng, start, direction, arrays, eff)
+
+
+class LPLayers:
+    """``method="lp"``: every layer with LP-exact intervals over ``lp_window`` layers."""
+
+    def build(self, sampler, rng, start, direction, arrays, eff):
+        """Draw a whole network into ``arrays``, effort into ``eff``."""
+        for z in range(sampler.problem.shape[0]):
+            ok, _ = sampler._lp_layer(z, start, direction, rng, arrays, eff, sampler.lp_window, None)
+            if not ok:
+                eff["dead_ends"] += 1
+                raise BuilderStalledError(f"window LP infeasible at layer {z} (lp_window={sampler.lp_window})", eff)
+
+
+class DeadEndLoop:
+    """Draw by the window (propagation or certificates); hand each dead end to ``fallback``.
+
+    Parameters
+    ----------
+    fallback : RaiseFallback, RedrawFallback, CertifyFallback or LPFallback
+        Its ``recover(sampler, z, ...)`` returns the layer to go on from.
+    """
+
+    def __init__(self, fallback):
+        self.fallback = fallback
+
+    def build(self, sampler, rng, start, direction, arrays, eff):
+        """Draw a whole network into ``arrays``, effort into ``eff``."""
+        D = sampler.problem.shape[0]
+        certify = sampler.method == "certify"
+        fields = CERT_EFFORT_FIELDS if certify else EFFORT_FIELDS
+        keff = np.zeros(len(fields), dtype=np.int64)
+        state = {"tries": {}, "lp_tries": {}}
+        z = 0
+        while z < D:
+            z, status = sampler._window_step(z, start, direction, rng, arrays, keff, certify, eff)
+            if status != DEAD_END:
+                break
+            # a dead end at layer z: the layers above have no completion in the window
+            eff["dead_ends"] += 1
+            if isinstance(self.fallback, RaiseFallback) or z == 0 or eff["fallbacks"] >= sampler.max_fallbacks:
+                eff.update({k: int(v) for k, v in zip(fields, keff) if k != "dead_ends"})
+                raise BuilderStalledError(
+                    f"exact sampler (window {sampler.window}) met a dead end at layer {z}"
+                    + (" (fallback budget exhausted)" if eff["fallbacks"] >= sampler.max_fallbacks else ""), eff)
+            eff["fallbacks"] += 1
+            z = self.fallback.recover(sampler, z, start, direction, rng, arrays, eff, state)
+        lp_draws = eff["draws"]
+        eff.update({k: int(v) for k, v in zip(fields, keff) if k != "dead_ends"})
+        eff["draws"] += lp_draws
+
+
+class RaiseFallback:
+    """``fallback="raise"``: a dead end raises :class:`~granlp.BuilderStalledError` (in :class:`DeadEndLoop`)."""
+
+    def recover(self, sampler, z, start, direction, rng, arrays, eff, state):  # pragma: no cover - never called
+        raise BuilderStalledError(f"dead end at layer {z}", eff)
+
+
+class LPFallback:
+    """``fallback="lp"``: redraw from the deepest layer with an LP completion (:meth:`ExactSampler._lp_recover`)."""
+
+    def recover(self, sampler, z, start, direction, rng, arrays, eff, state):
+        """Repair the dead end at layer ``z``; returns the layer to draw next."""
+        return sampler._lp_recover(z, start, direction, rng, arrays, eff, state)
+
+
+class RedrawFallback(LPFallback):
+    """``fallback="redraw"``: undo ``1 + n // 8`` layers at the ``n``-th try, LP after ``max_redraws``."""
+
+    def recover(self, sampler, z, start, direction, rng, arrays, eff, state):
+        """Repair the dead end at layer ``z``; returns the layer to draw next."""
+        tries = state["tries"]
+        if tries.get(z, 0) < sampler.max_redraws:
+            # undo the k layers above and draw them again (fresh random numbers,
+            # same order); k grows by one every 8 tries at this layer
+            k = min(1 + tries.get(z, 0) // 8, z)
+            tries[z] = tries.get(z, 0) + 1
+            eff["redraws"] += 1
+            eff["undone_layers"] += k
+            return z - k
+        return super().recover(sampler, z, start, direction, rng, arrays, eff, state)
+
+
+class CertifyFallback(LPFallback):
+    """``fallback="certify"``: redraw the layer above with the exact two-layer window once, then LP."""
+
+    def recover(self, sampler, z, start, direction, rng, arrays, eff, state):
+        """Repair the dead end at layer ``z``; returns the layer to draw next."""
+        tries = state["tries"]
+        if sampler.method != "certify" and tries.get(z, 0) == 0:
+            # redraw the layer above with the exact two-layer window: its draws then
+            # leave layer z a feasible one-layer system
+            tries[z] = 1
+            if sampler._certify_layer(z - 1, start, direction, rng, arrays, eff):
+                eff["certified_redraws"] += 1
+                eff["undone_layers"] += 1
+                return z  # z is the layer after the redrawn one
+        return super().recover(sampler, z, start, direction, rng, arrays, eff, state)
+
+
+#: The fallback strategy of each ``fallback`` name (``"exact"`` is :class:`ExactRejection`).
+FALLBACK_STRATEGIES = {"raise": RaiseFallback, "lp": LPFallback, "redraw": RedrawFallback, "certify": CertifyFallback}

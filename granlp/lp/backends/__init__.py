@@ -21,7 +21,7 @@ from typing import Optional, Protocol
 
 import numpy as np
 
-__all__ = ["RawSolution", "Backend", "BACKENDS", "RAW_STATUSES", "make_backend"]
+__all__ = ["RawSolution", "Backend", "BACKENDS", "RAW_STATUSES", "make_backend", "stale"]
 
 #: Backend names accepted by :class:`~granlp.lp.LinearProgram`.
 BACKENDS = ("highs", "clarabel", "cvxpy")
@@ -95,6 +95,24 @@ class Backend(Protocol):
         granlp.SolverError
             Time or iteration limit, or a solver that refuses the model.
         """
+
+
+def stale(seen, version, keys=("rows", "bounds")):
+    """Whether any of ``keys`` of ``program.version`` changed since ``seen`` (None: nothing solved yet).
+
+    Parameters
+    ----------
+    seen : dict or None
+        The version a backend last solved.
+    version : dict
+        ``program.version`` now.
+    keys : tuple of str
+
+    Returns
+    -------
+    bool
+    """
+    return seen is None or any(version[k] != seen[k] for k in keys)
 
 
 def make_backend(program, name, method=None, **options):

@@ -25,7 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ...errors import SolverError
-from . import RawSolution
+from . import RawSolution, stale
 
 __all__ = ["ClarabelBackend", "ClarabelSettings", "conic_rows", "row_multipliers", "solve_form"]
 
@@ -186,9 +186,9 @@ class ClarabelBackend:
 
     def _changed(self, kind, time_limit):
         v = dict(self.program.version)
-        struct = (self._solver is None or self._seen is None or self._kind != kind or v["rows"] != self._seen["rows"]
-                  or v["bounds"] != self._seen["bounds"] or self._time_limit != time_limit)
-        cost = self._seen is None or v["cost"] != self._seen["cost"]
+        struct = (self._solver is None or self._kind != kind or stale(self._seen, v)
+                  or self._time_limit != time_limit)
+        cost = stale(self._seen, v, ("cost",))
         self._seen = v
         self._kind = kind
         self._time_limit = time_limit

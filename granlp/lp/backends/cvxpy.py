@@ -9,7 +9,7 @@ the answer is verified by :func:`granlp.lp.verify.check_result` like any other.
 import numpy as np
 
 from ...errors import SolverError
-from . import RawSolution
+from . import RawSolution, stale
 from .clarabel import ClarabelSettings, solve_form
 
 __all__ = ["CvxpyBackend"]
@@ -102,10 +102,9 @@ class CvxpyBackend:
 
     def _rebuild_needed(self, kind):
         v = dict(self.program.version)
-        stale = (self._prob is None or self._seen is None or self._kind != kind or v["rows"] != self._seen["rows"]
-                 or v["bounds"] != self._seen["bounds"])
+        rebuild = self._prob is None or self._kind != kind or stale(self._seen, v)
         self._seen, self._kind = v, kind
-        return stale
+        return rebuild
 
     def solve(self, time_limit=None):
         """Solve the program's current standard form; see :class:`~granlp.lp.backends.Backend`.

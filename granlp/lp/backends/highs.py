@@ -15,7 +15,8 @@ the previous optimal basis stays primal feasible, so it restarts from it (the
 min/max pairs of :meth:`~granlp.lp.LinearProgram.bead_range` and the envelopes).
 
 :class:`HighsWindow` is the persistent model of a band of layers of the network
-with everything above fixed, kept alive and re-solved warm (see its docstring).
+with everything above fixed, kept alive and re-solved warm (see its docstring);
+:class:`FreshWindow` the same band built for one position.
 
 Notes
 -----
@@ -29,12 +30,14 @@ Notes
 import os
 import sys
 
+import time
+
 import numpy as np
 
 from ...errors import SolverError
-from . import RawSolution
+from . import RawSolution, stale
 
-__all__ = ["HighsBackend", "METHODS", "new_highs", "pass_model", "HighsWindow"]
+__all__ = ["HighsBackend", "METHODS", "new_highs", "pass_model", "HighsWindow", "FreshWindow"]
 
 #: HiGHS methods: interior point + crossover, dual simplex, primal simplex.
 METHODS = ("ipm", "simplex", "primal")
@@ -167,14 +170,14 @@ class HighsBackend:
         v = dict(self.program.version)
         n = sf["A"].shape[1]
         idx = np.arange(n, dtype=np.int32)
-        if self.h is None or self._seen is None or v["rows"] != self._seen["rows"]:
+        if self.h is None or stale(self._seen, v, ("rows",)):
             self.h = new_highs(self.hp)
             self._options()
             pass_model(self.h, self.hp, sf["A"], sf["cost"], sf["col_lo"], sf["col_hi"], sf["row_lo"], sf["row_hi"])
         else:
-            if v["bounds"] != self._seen["bounds"]:
+            if stale(self._seen, v, ("bounds",)):
                 self.h.changeColsBounds(n, idx, sf["col_lo"], sf["col_hi"])
-            if v["cost"] != self._seen["cost"]:
+            if stale(self._seen, v, ("cost",)):
                 self.h.changeColsCost(n, idx, sf["cost"])
         self._seen = v
 
@@ -220,3 +223,366 @@ class HighsBackend:
         elif ms == M.kTimeLimit:
             raise SolverError(f"HiGHS hit the time limit ({limit:g} s) with status {raw!r}", raw)
         return out
+
+
+class HighsWindow:
+    """A band of layers of the network, everything above fixed, as one HiGHS model kept alive.
+
+    The window of layer ``z`` holds the rows (eq. 4 and the cone) of the beads of
+    layers ``z .. z + depth`` and the columns of layers ``z - 1 .. z + depth``, layer
+    ``z - 1`` fixed at given forces, straight from
+    :class:`~granlp.lp.formulation.Formulation` (no physics re-written).  Rows and
+    columns are scaled by one factor, the exact mean charge ``m = <C(z)>`` of the
+    window's first layer (``y = x / m``, rows divided by ``m``), so that the matrix of
+    the window does not depend on ``z`` where the layers repeat (a regular slab):
+    moving the window then only changes bounds, and HiGHS's dual simplex restarts
+    from the previous basis.  The model is passed again only when the window's rows
+    differ (a heap's layers, per-contact angles): each layer's rows are compared
+    through a fingerprint of their coefficients.
+
+    Parameters
+    ----------
+    form : Formulation
+    depth : int
+        Layers below the first one (``zb = z + depth``, clipped to the last layer).
+    tol : float
+        HiGHS primal and dual feasibility tolerance (scaled units).
+
+    Attributes
+    ----------
+    calls : int
+        Solves (``run()`` calls).
+    seconds : float
+        Time in them.
+    passes : int
+        Models passed to HiGHS (a new structure).
+    certificate : CertificateCheck or None
+        The verified Farkas check of the last infeasible verdict.
+
+    Notes
+    -----
+    A verdict "infeasible" is returned only with a Farkas certificate verified by
+    :func:`granlp.lp.certificate.verify_multipliers` on the whole formulation
+    (multipliers outside the window are zero; the beads above and the fixed beads
+    of layer ``z`` at their forces): it proves that the network drawn so far has no
+    completion.  Feasibility within the tolerance proves nothing and is only a
+    "maybe".
+    """
+
+    def __init__(self, form, depth, tol=1e-9):
+        self.hp = _import_highspy()
+        self.form = form
+        self.depth = int(depth)
+        self.tol = float(tol)
+        F = form
+        D = F.problem.shape[0]
+        self._first = np.searchsorted(F.bead_z, np.arange(D + 1))  # first bead of each layer (and the end)
+        self._fp = {}
+        self._key = None
+        self.h = None
+        self.calls = 0
+        self.seconds = 0.0
+        self.passes = 0
+        self.certificate = None
+        self._state = None
+
+    def _span(self, z):
+        """Bead ranges ``(k_above, k0, k1)``: layer ``z - 1`` from ``k_above``, rows of beads ``k0 .. k1 - 1``."""
+        D = self.form.problem.shape[0]
+        zb = min(z + self.depth, D - 1)
+        k0 = int(self._first[z])
+        return (int(self._first[z - 1]) if z > 0 else k0), k0, int(self._first[zb + 1])
+
+    def _fingerprint(self, z):
+        """The coefficients of layer ``z``'s rows, their columns relative to layer ``z - 1``'s first."""
+        fp = self._fp.get(z)
+        if fp is None:
+            F = self.form
+            ka, k0, k1 = int(self._first[max(z - 1, 0)]), int(self._first[z]), int(self._first[z + 1])
+            parts = []
+            for r0, r1 in ((3 * k0, 3 * k1), (F.n_eq + 4 * k0, F.n_eq + 4 * k1)):
+                B = F.A[r0:r1]
+                parts += [np.diff(B.indptr).tobytes(), (B.indices - 4 * ka).tobytes(), B.data.tobytes()]
+            fp = self._fp[z] = (z == 0, k0 - ka, k1 - k0, b"".join(parts))
+        return fp
+
+    def _window_rows(self, ka, k0, k1):
+        F = self.form
+        eq = np.arange(3 * k0, 3 * k1)
+        cone = np.arange(F.n_eq + 4 * k0, F.n_eq + 4 * k1)
+        return eq, cone
+
+    def _pass(self, ka, k0, k1):
+        import scipy.sparse as sp
+
+        F, hp = self.form, self.hp
+        A = sp.vstack([F.A[3 * k0:3 * k1], F.A[F.n_eq + 4 * k0:F.n_eq + 4 * k1]]).tocsr()[:, 4 * ka:4 * k1]
+        n, m = A.shape[1], A.shape[0]
+        self._A_eq = A[: 3 * (k1 - k0)]  # granlp's own equilibrium rows of the window (physical), for the check
+        self.h = new_highs(hp)
+        h = self.h
+        for k, v in (("output_flag", False), ("log_to_console", False), ("presolve", "off"), ("solver", "simplex"),
+                     ("simplex_strategy", 1), ("threads", 1), ("primal_feasibility_tolerance", self.tol),
+                     ("dual_feasibility_tolerance", self.tol)):
+            h.setOptionValue(k, v)
+        pass_model(h, hp, A, np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(m), np.zeros(m))
+        self.passes += 1
+
+    def load(self, z, forces, prefix=()):
+        """Move the window to layer ``z``: layer ``z - 1`` fixed at ``forces``, ``prefix`` beads of layer ``z`` too.
+
+        Parameters
+        ----------
+        z : int
+        forces : tuple of four (depth, width) arrays
+            ``q1, q2, s1, s2`` of the network drawn so far (physical units).
+        prefix : sequence of int
+            Columns ``i`` of the beads of layer ``z`` already drawn: their
+            horizontal forces ``s1, s2`` are fixed (their vertical forces follow).
+        """
+        F = self.form
+        D = F.problem.shape[0]
+        ka, k0, k1 = self._span(z)
+        zb = min(z + self.depth, D - 1)
+        key = tuple(self._fingerprint(zz) for zz in range(z, zb + 1))
+        if key != self._key:
+            self._pass(ka, k0, k1)
+            self._key = key
+        m = float(F.layer_mean[z])
+        cols = np.arange(4 * ka, 4 * k1)
+        lo = F.col_lo[cols] / m
+        hi = F.col_hi[cols] / m
+        q1, q2, s1, s2 = forces
+        if z > 0:
+            zi, ii = F.bead_z[ka:k0], F.bead_i[ka:k0]
+            for j, arr in enumerate((q1, q2, s1, s2)):
+                v = np.asarray(arr, dtype=float)[zi, ii] / m
+                lo[j:4 * (k0 - ka):4] = v
+                hi[j:4 * (k0 - ka):4] = v
+        prefix = np.asarray(prefix, dtype=np.int64)
+        if prefix.size:
+            kk = F.bead_index[z, prefix] - ka
+            for j, arr in ((2, s1), (3, s2)):
+                v = np.asarray(arr, dtype=float)[z, prefix] / m
+                lo[4 * kk + j] = v
+                hi[4 * kk + j] = v
+        inf = self.hp.kHighsInf
+        h = self.h
+        h.changeColsBounds(cols.size, np.arange(cols.size, dtype=np.int32),
+                           np.where(np.isfinite(lo), lo, -inf), np.where(np.isfinite(hi), hi, inf))
+        eq, cone = self._window_rows(ka, k0, k1)
+        rlo = np.concatenate([F.row_lo[eq], F.row_lo[cone]]) / m
+        rhi = np.concatenate([F.row_hi[eq], F.row_hi[cone]]) / m
+        h.changeRowsBounds(rlo.size, np.arange(rlo.size, dtype=np.int32),
+                           np.where(np.isfinite(rlo), rlo, -inf), np.where(np.isfinite(rhi), rhi, inf))
+        fixed = np.zeros(F.n_beads, dtype=bool)
+        fixed[ka:k0] = z > 0
+        if prefix.size:
+            fixed[kk + ka] = True
+        self._state = (z, m, ka, k0, k1, fixed, forces)
+
+    def feasible(self):
+        """Whether the loaded window has a point: True, False (proved) or None (undecided).
+
+        Returns
+        -------
+        bool or None
+            True: HiGHS found a point within its tolerance (not a proof); False: no
+            completion exists, proved by a verified Farkas certificate (kept in
+            :attr:`certificate`); None: infeasible claimed without a certificate that
+            verifies, or any other status.
+        """
+
+        hp = self.hp
+        h = self.h
+        t0 = time.perf_counter()
+        h.run()
+        self.seconds += time.perf_counter() - t0
+        self.calls += 1
+        st = h.getModelStatus()
+        M = hp.HighsModelStatus
+        self.certificate = None
+        if st == M.kOptimal:
+            return True
+        if st not in (M.kInfeasible, M.kUnboundedOrInfeasible, M.kUnknown):
+            return None
+        _, has, ray = h.getDualRay()
+        if not has:
+            return None
+        chk = self._verify(np.asarray(ray, dtype=float))
+        if chk.ok:
+            self.certificate = chk
+            return False
+        return None
+
+    def _verify(self, ray):
+        """The window's row multipliers as a certificate of the whole network, verified.
+
+        Multipliers outside the window's equilibrium rows are zero, so the check
+        only needs the window's own columns (layers ``z - 1 .. zb``): granlp's
+        equilibrium rows of the window, the beads' cones and loads, layer ``z - 1``
+        and the fixed beads of layer ``z`` at their forces.
+        """
+        from ..certificate import check_farkas
+
+        F = self.form
+        z, m, ka, k0, k1, fixed, forces = self._state
+        zi, ii = F.bead_z[ka:k1], F.bead_i[ka:k1]
+        vals = np.stack([np.asarray(a, dtype=float)[zi, ii] for a in forces], axis=1)
+        return check_farkas(self._A_eq, F.row_lo[3 * k0:3 * k1], ray[: 3 * (k1 - k0)] / m, F.slopes[ka:k1],
+                            F.layer_load[zi], fixed[ka:k1], vals)
+
+
+class FreshWindow:
+    """The LP of layers ``z .. zb`` of a network with everything above fixed.
+
+    A thin adapter over :class:`granlp.lp.formulation.Formulation` (the rows and
+    their scaling come from there; nothing of the physics is re-written): the rows
+    of the beads of layers ``z .. zb`` (eq. 4 and the cone), the columns of the
+    beads of layers ``z - 1 .. zb``, layer ``z - 1`` fixed at the given forces, in
+    the formulation's per-layer scaled units, solved by HiGHS primal simplex and
+    re-solved warm after each bound or objective change within this position.
+    Built fresh for each position, so that its ``p`` ranges (which the exact
+    sampler draws from with ``method="lp"`` or ``"certify"``) depend on the
+    position alone; the membership tests, which need verdicts only, use the
+    persistent :class:`HighsWindow`.
+
+    Parameters
+    ----------
+    form : Formulation
+    z, zb : int
+        First and last layer of the window (``0 <= z <= zb < depth``).
+    forces : tuple of four (depth, width) arrays
+        ``q1, q2, s1, s2``; only layer ``z - 1`` is read.
+    tol : float
+        HiGHS primal and dual feasibility tolerance (scaled units).
+    """
+
+    def __init__(self, form, z, zb, forces, tol=1e-9):
+        import scipy.sparse as sp
+
+        highspy = _import_highspy()
+        F = form
+        g = F.problem.geometry
+        self.form = F
+        self.z, self.zb = z, zb
+        bz = F.bead_z
+        rows_b = np.nonzero((bz >= z) & (bz <= zb))[0]
+        cols_b = np.nonzero((bz >= max(z - 1, 0)) & (bz <= zb))[0]
+        rows = np.concatenate([(3 * rows_b[:, None] + np.arange(3)).ravel(),
+                               F.n_eq + (4 * rows_b[:, None] + np.arange(4)).ravel()])
+        cols = (4 * cols_b[:, None] + np.arange(4)).ravel()
+        self._colpos = np.full(F.n_vars, -1, dtype=np.int64)
+        self._colpos[cols] = np.arange(cols.size)
+        d = F.col_scale[cols]
+        r = F.row_scale[rows]
+        A = F.A[rows][:, cols]
+        A = (sp.diags(r) @ A @ sp.diags(d)).tocsc()
+        lo_r = F.row_lo[rows] * r
+        hi_r = F.row_hi[rows] * r
+        lo_c = F.col_lo[cols] / d
+        hi_c = F.col_hi[cols] / d
+        if z > 0:
+            q1, q2, s1, s2 = forces
+            for i in np.nonzero(g.mask[z - 1])[0]:
+                for j, arr in enumerate((q1, q2, s1, s2)):
+                    c = self._colpos[F.col(z - 1, i, j)]
+                    lo_c[c] = hi_c[c] = arr[z - 1, i] / d[c]
+        self._d = d
+        self._lo_c = lo_c
+        self._hi_c = hi_c
+        h = new_highs(highspy)
+        for k, v in (("output_flag", False), ("log_to_console", False), ("presolve", "off"), ("solver", "simplex"),
+                     # primal simplex: a change of objective keeps the basis primal feasible;
+                     # measured 10x faster than dual simplex on these re-solves
+                     ("simplex_strategy", 4), ("threads", 1), ("primal_feasibility_tolerance", tol),
+                     ("dual_feasibility_tolerance", tol)):
+            h.setOptionValue(k, v)
+        pass_model(h, highspy, A, np.zeros(cols.size), lo_c, hi_c, lo_r, hi_r)
+        self._h = h
+        self._hs = highspy
+        self._cost_cols = np.zeros(0, dtype=np.int32)
+        self._presolve = False
+        self.calls = 0
+        self.seconds = 0.0
+
+    def _c(self, z, i, j):
+        return int(self._colpos[self.form.col(z, i, j)])
+
+    def fix(self, z, i, s1, s2):
+        """Fix the horizontal forces ``s1, s2`` of bead ``(z, i)`` (physical units)."""
+        for j, v in ((2, s1), (3, s2)):
+            c = self._c(z, i, j)
+            self._h.changeColBounds(c, v / self._d[c], v / self._d[c])
+
+    def _run(self):
+        t0 = time.perf_counter()
+        self._h.run()
+        self.seconds += time.perf_counter() - t0
+        self.calls += 1
+        st = self._h.getModelStatus()
+        ok = self._hs.HighsModelStatus
+        if st == ok.kOptimal:
+            return True
+        if st == ok.kInfeasible:
+            return False
+        if self._presolve:
+            # presolve may stop at "infeasible or unbounded" (or unknown): decide without it
+            self._h.setOptionValue("presolve", "off")
+            self._presolve = False
+            try:
+                return self._run()
+            finally:
+                self._h.setOptionValue("presolve", "on")
+                self._presolve = True
+        raise SolverError(f"HiGHS returned {self._h.modelStatusToString(st)} on a window LP")
+
+    def _set_cost(self, cols, vals):
+        h = self._h
+        if self._cost_cols.size:
+            h.changeColsCost(self._cost_cols.size, self._cost_cols, np.zeros(self._cost_cols.size))
+        cols = np.asarray(cols, dtype=np.int32)
+        h.changeColsCost(cols.size, cols, np.asarray(vals, dtype=float))
+        self._cost_cols = cols
+
+    def feasible(self):
+        """Whether the window has a point (zero objective)."""
+        self._set_cost([], [])
+        self._h.changeObjectiveSense(self._hs.ObjSense.kMinimize)
+        return self._run()
+
+    def for_feasibility(self):
+        """Switch to dual simplex with presolve, for a single feasibility solve.
+
+        Measured 15-35 % faster than the primal simplex kept for repeated min/max
+        (window LPs of the exact fallback's membership tests).
+        """
+        self._h.setOptionValue("simplex_strategy", 1)
+        self._h.setOptionValue("presolve", "on")
+        self._presolve = True
+        return self
+
+    def unfix(self, z, i):
+        """Release bead ``(z, i)``'s horizontal forces to their bounds of the formulation."""
+        for j in (2, 3):
+            c = self._c(z, i, j)
+            self._h.changeColBounds(c, self._lo_c[c], self._hi_c[c])
+
+    def p_value(self, z, i):
+        """``p = s1 - s2`` of bead ``(z, i)`` in the last solution (physical units)."""
+        x = self._h.getSolution().col_value
+        c1, c2 = self._c(z, i, 2), self._c(z, i, 3)
+        return x[c1] * self._d[c1] - x[c2] * self._d[c2]
+
+    def p_range(self, z, i):
+        """``(min, max)`` of ``p = s1 - s2`` of bead ``(z, i)`` over the window, or None if infeasible."""
+        c1, c2 = self._c(z, i, 2), self._c(z, i, 3)
+        d1, d2 = self._d[c1], self._d[c2]
+        self._set_cost([c1, c2], [d1, -d2])
+        out = []
+        for sense in (self._hs.ObjSense.kMinimize, self._hs.ObjSense.kMaximize):
+            self._h.changeObjectiveSense(sense)
+            if not self._run():
+                return None
+            out.append(self._h.getInfo().objective_function_value)
+        return out[0], out[1]
