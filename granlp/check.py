@@ -401,9 +401,19 @@ def _reaches(m, thr):
 
 
 @numba.njit(cache=True)
-def _inf_max(m):
-    """``max(m, inf)`` as :func:`numpy.max` takes it (a NaN wins)."""
-    return m if m != m else np.inf
+def _fold_maxima(g, m):
+    """Elementwise :func:`_max_nan` of two 9-tuples."""
+    return (_max_nan(g[0], m[0]), _max_nan(g[1], m[1]), _max_nan(g[2], m[2]), _max_nan(g[3], m[3]),
+            _max_nan(g[4], m[4]), _max_nan(g[5], m[5]), _max_nan(g[6], m[6]), _max_nan(g[7], m[7]),
+            _max_nan(g[8], m[8]))
+
+
+@numba.njit(cache=True)
+def _any_reaches(m, thr):
+    """True when some entry of the 9-tuple ``m`` reaches ``thr`` (:func:`_reaches`)."""
+    return (_reaches(m[0], thr) | _reaches(m[1], thr) | _reaches(m[2], thr) | _reaches(m[3], thr)
+            | _reaches(m[4], thr) | _reaches(m[5], thr) | _reaches(m[6], thr) | _reaches(m[7], thr)
+            | _reaches(m[8], thr))
 
 
 @numba.njit(cache=True)
@@ -440,6 +450,30 @@ def _tally(rc, allowed, sc, c, k, z, i, best):
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _tally_bead(r, allowed, sc, nc, finite, k, z, i, best):
+    """The exact sweep at one bead: how many of its ``nc`` conditions fail (all of
+    them where a force is not ``finite``), and the worst violation ``best`` updated
+    (see :func:`_tally`); ``r`` holds the bead's nine residuals."""
+    if not finite:
+        if _before(np.inf, 0, k, z, i, best[0], best[1], best[2], best[3], best[4]):
+            return nc, (np.inf, 0, k, z, i)
+        return nc, best
+    h0, best = _tally(r[0], allowed, sc, 0, k, z, i, best)
+    h1, best = _tally(r[1], allowed, sc, 1, k, z, i, best)
+    h2, best = _tally(r[2], allowed, sc, 2, k, z, i, best)
+    h3, best = _tally(r[3], allowed, sc, 3, k, z, i, best)
+    h4, best = _tally(r[4], allowed, sc, 4, k, z, i, best)
+    hits = h0 + h1 + h2 + h3 + h4
+    if nc == 9:
+        h5, best = _tally(r[5], allowed, sc, 5, k, z, i, best)
+        h6, best = _tally(r[6], allowed, sc, 6, k, z, i, best)
+        h7, best = _tally(r[7], allowed, sc, 7, k, z, i, best)
+        h8, best = _tally(r[8], allowed, sc, 8, k, z, i, best)
+        hits += h5 + h6 + h7 + h8
+    return hits, best
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _check_kernel(forces, lattice, params, scalar):
     """Check every bead of every network; the compiled core of :func:`check`.
 
@@ -453,13 +487,10 @@ def _check_kernel(forces, lattice, params, scalar):
 
     Parameters
     ----------
-    forces : tuple of four float64 arrays (n, depth, width)
-        ``q1, q2, s1, s2``.
+    forces : tuple
+        ``q1, q2, s1, s2``, float64 (n, depth, width).
     lattice : tuple
-        ``mask`` bool (depth, width); ``ul, ur`` int64 (depth, width), the columns of
-        the upper-left and upper-right neighbours in row ``z - 1``, -1 where there is
-        none; ``lid`` float64 (width,); ``trig`` float64 (8, depth, width), see
-        :func:`_lattice`.
+        ``mask, ul, ur, lid, trig`` (:func:`_lattice`; ``ul, ur``: -1 for no neighbour).
     params : float64 (7,)
         ``mu_lo1, mu_hi1, mu_lo2, mu_hi2, w, rtol, atol``.
     scalar : bool
@@ -470,8 +501,7 @@ def _check_kernel(forces, lattice, params, scalar):
     bad, ghost : int64 (n,)
         Violations per network on existing beads, and off-mask beads carrying force.
     maxres : float64 (conditions,)
-        Largest relative residual of each condition, NaN-propagating like
-        :func:`numpy.max`.
+        Largest relative residual of each condition (a NaN wins, as in :func:`numpy.max`).
     record : int64 (7,), value : float64 (1,)
         ``(condition, network, z, i)`` of the worst violation, ``(network, z, i)``
         of the first off-mask bead carrying force; the worst relative value.
@@ -480,30 +510,27 @@ def _check_kernel(forces, lattice, params, scalar):
     mask, ul, ur, lid, trig = lattice
     n, D, W = q1.shape
     nc = 5 if scalar else 9
-    lo1, hi1, lo2, hi2, w, rtol, atol = params[0], params[1], params[2], params[3], params[4], params[5], params[6]
-    law = (lo1, hi1, lo2, hi2, w)
-    bad = np.zeros(n, np.int64)
-    ghost = np.zeros(n, np.int64)
+    law, rtol, atol = (params[0], params[1], params[2], params[3], params[4]), params[5], params[6]
+    w = law[4]
+    bad, ghost = np.zeros(n, np.int64), np.zeros(n, np.int64)
     first_ghost = (-1, -1, -1)
     best = (-np.inf, -1, -1, -1, -1)  # worst violation: value, condition, network, z, i
-    g0 = g1 = g2 = g3 = g4 = g5 = g6 = g7 = g8 = 0.0  # largest relative residuals
+    zero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    infs = (np.inf, np.inf, np.inf, np.inf, np.inf, np.inf, np.inf, np.inf, np.inf)
+    g = zero  # largest relative residuals of each condition
     # a bead whose residuals r all satisfy r / F_b < thr passes whatever F_max is
     thr = rtol * (1.0 - 1e-7)
     for k in range(n):
         fmax = 0.0
-        m0 = m1 = m2 = m3 = m4 = m5 = m6 = m7 = m8 = 0.0  # the same over network k
+        m = zero  # the same over network k
         recheck = not atol >= 0.0
         for exact in (False, True):
-            # the exact sweep (tolerance rtol F_b + atol F_max, counts, worst) runs only
-            # over a network where the first found something
+            # the exact sweep (full tolerance, counts, worst) only where the first found something
             if exact:
-                recheck |= (_reaches(m0, thr) | _reaches(m1, thr) | _reaches(m2, thr) | _reaches(m3, thr)
-                            | _reaches(m4, thr) | _reaches(m5, thr) | _reaches(m6, thr) | _reaches(m7, thr)
-                            | _reaches(m8, thr))
+                recheck |= _any_reaches(m, thr)
                 if not recheck:
                     break
-            n_bad = 0
-            n_ghost = 0
+            n_bad = n_ghost = 0
             for z in range(D):
                 for i in range(W):
                     a1 = q1[k, z, i]
@@ -514,10 +541,9 @@ def _check_kernel(forces, lattice, params, scalar):
                         # a bead that does not exist must carry nothing
                         if (a1 != 0.0) | (a2 != 0.0) | (b1 != 0.0) | (b2 != 0.0):
                             recheck = True
-                            if exact:
-                                if first_ghost[0] < 0:
-                                    first_ghost = (k, z, i)
-                                n_ghost += 1
+                            n_ghost += exact
+                            if exact and first_ghost[0] < 0:
+                                first_ghost = (k, z, i)
                         continue
                     # what the bead receives (docs/file-format.md): q1, s1 of its upper-left
                     # neighbour, q2, s2 of its upper-right; the lid gives C0/2 to each
@@ -543,53 +569,28 @@ def _check_kernel(forces, lattice, params, scalar):
                     finite = math.isfinite(a1) and math.isfinite(a2) and math.isfinite(b1) and math.isfinite(b2)
                     sc = scale if scale > 0.0 else 1.0
                     if exact:
-                        if not finite:
-                            # every condition fails at a bead with a non-finite force
-                            n_bad += nc
-                            if _before(np.inf, 0, k, z, i, best[0], best[1], best[2], best[3], best[4]):
-                                best = (np.inf, 0, k, z, i)
-                            continue
-                        allowed = rtol * scale + atol * fmax
-                        h0, best = _tally(r0, allowed, sc, 0, k, z, i, best)
-                        h1, best = _tally(r1, allowed, sc, 1, k, z, i, best)
-                        h2, best = _tally(r2, allowed, sc, 2, k, z, i, best)
-                        h3, best = _tally(r3, allowed, sc, 3, k, z, i, best)
-                        h4, best = _tally(r4, allowed, sc, 4, k, z, i, best)
-                        n_bad += h0 + h1 + h2 + h3 + h4
-                        if not scalar:
-                            h5, best = _tally(r5, allowed, sc, 5, k, z, i, best)
-                            h6, best = _tally(r6, allowed, sc, 6, k, z, i, best)
-                            h7, best = _tally(r7, allowed, sc, 7, k, z, i, best)
-                            h8, best = _tally(r8, allowed, sc, 8, k, z, i, best)
-                            n_bad += h5 + h6 + h7 + h8
+                        r = (r0, r1, r2, r3, r4, r5, r6, r7, r8)
+                        hits, best = _tally_bead(r, rtol * scale + atol * fmax, sc, nc, finite, k, z, i, best)
+                        n_bad += hits
                         continue
                     if scale > fmax:
                         fmax = scale
                     if finite:
+                        # (a helper taking the tuples costs 40 % of the kernel: written out)
                         scf = sc * (1.0 - 1e-7)
-                        m0 = _max_rel(m0, r0, sc, scf)
-                        m1 = _max_rel(m1, r1, sc, scf)
-                        m2 = _max_rel(m2, r2, sc, scf)
-                        m3 = _max_rel(m3, r3, sc, scf)
-                        m4 = _max_rel(m4, r4, sc, scf)
-                        m5 = _max_rel(m5, r5, sc, scf)
-                        m6 = _max_rel(m6, r6, sc, scf)
-                        m7 = _max_rel(m7, r7, sc, scf)
-                        m8 = _max_rel(m8, r8, sc, scf)
+                        m = (_max_rel(m[0], r0, sc, scf), _max_rel(m[1], r1, sc, scf), _max_rel(m[2], r2, sc, scf),
+                             _max_rel(m[3], r3, sc, scf), _max_rel(m[4], r4, sc, scf), _max_rel(m[5], r5, sc, scf),
+                             _max_rel(m[6], r6, sc, scf), _max_rel(m[7], r7, sc, scf), _max_rel(m[8], r8, sc, scf))
                         if not scale > 1e-250:
                             # F_b = 0 (or so small that rtol F_b may underflow): the
                             # tolerance is atol F_max alone
                             recheck |= (r0 + r1 + r2 + r3 + r4 + r5 + r6 + r7 + r8) != 0.0
                     else:
                         recheck = True
-                        m0, m1, m2 = _inf_max(m0), _inf_max(m1), _inf_max(m2)
-                        m3, m4, m5 = _inf_max(m3), _inf_max(m4), _inf_max(m5)
-                        m6, m7, m8 = _inf_max(m6), _inf_max(m7), _inf_max(m8)
+                        m = _fold_maxima(m, infs)
             bad[k] = n_bad
             ghost[k] = n_ghost
-        g0, g1, g2 = _max_nan(g0, m0), _max_nan(g1, m1), _max_nan(g2, m2)
-        g3, g4, g5 = _max_nan(g3, m3), _max_nan(g4, m4), _max_nan(g5, m5)
-        g6, g7, g8 = _max_nan(g6, m6), _max_nan(g7, m7), _max_nan(g8, m8)
-    maxres = np.array([g0, g1, g2, g3, g4, g5, g6, g7, g8])
+        g = _fold_maxima(g, m)
+    maxres = np.array(g)
     record = np.array([best[1], best[2], best[3], best[4], first_ghost[0], first_ghost[1], first_ghost[2]], np.int64)
     return bad, ghost, maxres[:nc].copy(), record, np.array([best[0]])
