@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Benchmark and dead-end study of the exact sequential sampler.
 
-Speed (default): seconds per verified network (``sampler.run``, the shared checker
+Speed (default): CPU seconds per verified network (``sampler.run``, the shared checker
 included) of the exact sampler with its defaults (the exact measure) and of the
 faithful builder, in the same process, on 15 x 1000 and 50 x 100 slabs at
 mu = 0.1, 0.2, 0.4, 0.6, their ratio, and per exact network the dead ends of the
@@ -50,10 +50,14 @@ SIZES = (("15x1000", 15, 1000), ("50x100", 50, 100))
 
 
 def _verified_seconds(sampler, count, seed):
-    """Seconds per verified network of ``sampler.run`` (checker included), and the networks."""
-    t0 = time.perf_counter()
+    """CPU seconds per verified network of ``sampler.run`` (checker included), and the networks.
+
+    Process CPU time, not wall time: every solver runs on one thread, and on a shared
+    machine the wall time mostly measures the other jobs.
+    """
+    t0 = time.process_time()
     nets = sampler.run(count, seed=seed)
-    return (time.perf_counter() - t0) / count, nets
+    return (time.process_time() - t0) / count, nets
 
 
 def table_row(width, depth, mu, n_exact, n_faithful, seed):
@@ -97,7 +101,7 @@ def speed(args):
     """The table: exact vs faithful seconds per verified network, dead ends and membership tests per network."""
     _warm()
     base = f", baseline {args.baseline} in a subprocess, interleaved" if args.baseline else ""
-    print(f"seconds per verified network (sampler.run, shared checker included), one process{base}; "
+    print(f"CPU seconds per verified network (sampler.run, shared checker included), one process{base}; "
           f"{args.networks} exact and {args.faithful_networks} faithful networks per row, best of {args.repeat}")
     head = (f"{'size':>8} {'mu':>4} {'faithful':>9} {'exact':>9} {'ratio':>7} {'dead ends':>10} {'tests':>7} "
             f"{'LP calls':>9} {'whole LP':>9}")

@@ -84,9 +84,6 @@ class Formulation:
         Cone slopes ``(a1, b1, a2, b2)`` of each bead's lower contacts.
     own, inc : numpy.ndarray, shape (N, 3, 4)
         Each bead's equilibrium table (:func:`~granlp.equations.equilibrium_tables`).
-    upper_beads : numpy.ndarray of int, shape (N, 2)
-        Bead numbers of each bead's upper-left and upper-right neighbours (-1: none,
-        and at the top layer, which the lid loads: ``lid_half``, shape (N,)).
     implied_bound : numpy.ndarray, shape (4N,)
         ``|x_j| <= implied_bound[j]`` holds for every point satisfying the equalities
         and the cone (``0 <= q <= layer_load(z)``, ``|s| <= max slope * layer_load``):
@@ -141,8 +138,6 @@ class Formulation:
         k_ul = np.where((zz > 0) & (ul >= 0), idx[np.maximum(zz - 1, 0), np.maximum(ul, 0)], -1)
         k_ur = np.where((zz > 0) & (ur >= 0), idx[np.maximum(zz - 1, 0), np.maximum(ur, 0)], -1)
         lid_half = np.where(zz == 0, 0.5 * g.lid[ii], 0.0)
-        self.upper_beads = np.stack([k_ul, k_ur], axis=1)
-        self.lid_half = lid_half
         tu1, tu2, th1, th2 = g.contact_angles()
         own, inc = equilibrium_tables(tu1[zz, ii], tu2[zz, ii], th1[zz, ii], th2[zz, ii])
         rows, cols, vals = [], [], []
@@ -212,36 +207,6 @@ class Formulation:
         else:
             raise ValueError(f"unknown quantity {quantity!r}; use p, charge, q1, q2, s1 or s2")
         return c
-
-    def incoming(self, z, i, q1, q2, s1, s2):
-        """The forces ``(Q1, Q2, S1, S2)`` that bead ``(z, i)`` receives from above.
-
-        The lid's ``Q1 = Q2 = C0/2`` (``S = 0``) at the top layer; below it the
-        upper-left bead's ``q1, s1`` and the upper-right bead's ``q2, s2``, 0 where
-        there is none (the same lookup the equilibrium rows are assembled from).
-
-        Parameters
-        ----------
-        z, i : int
-            The bead.
-        q1, q2, s1, s2 : numpy.ndarray, shape (depth, width)
-            Forces of the network (only layer ``z - 1`` is read).
-
-        Returns
-        -------
-        tuple of four float
-        """
-        k = self.bead_index[z, i]
-        if z == 0:
-            h = float(self.lid_half[k])
-            return h, h, 0.0, 0.0
-        a, b = self.upper_beads[k]
-        Q1 = S1 = Q2 = S2 = 0.0
-        if a >= 0:
-            Q1, S1 = q1[z - 1, self.bead_i[a]], s1[z - 1, self.bead_i[a]]
-        if b >= 0:
-            Q2, S2 = q2[z - 1, self.bead_i[b]], s2[z - 1, self.bead_i[b]]
-        return Q1, Q2, S1, S2
 
     def to_vector(self, q1, q2, s1, s2):
         """Network arrays ``(depth, width)`` -> the variable vector ``x`` (physical)."""

@@ -108,6 +108,7 @@ import time
 
 import numpy as np
 
+from .. import _kernels as K
 from ..equations import p_interval_k, p_interval_lin, vertex_base, vertex_split
 from ..errors import BuilderStalledError, InvalidParameterError, SolverError
 from ..lp.formulation import Formulation
@@ -363,13 +364,17 @@ class ExactSampler(IndependentSampler):
     def _own_box(self, z, i, arrays):
         """Incoming charges of bead (z, i) and its box of eqs. 6-8 (exact arithmetic).
 
+        The incoming forces come from the one lookup of :mod:`granlp._kernels`
+        (:func:`~granlp._kernels.incoming`, called as Python).
+
         Returns ``Sigma, v1, v2, kappa, lo, hi``: the bead's ``q1 = v1 + kappa p``,
         ``q2 = v2 - kappa p`` (``kappa = 0`` on the regular lattice) and the interval of
         ``p`` its own contact law allows, by the builder's per-bead equations
         (:func:`granlp.equations.vertex_base`, ``p_interval_lin`` / ``p_interval_k``).
         """
         g = self.problem.geometry
-        Q1, Q2, S1, S2 = self._form.incoming(z, i, *arrays[:4])
+        lat = K.lattice(self.problem)
+        Q1, Q2, S1, S2 = K.incoming.py_func(lat.ul, lat.ur, lat.lid, *arrays[:4], z, i)
         Sigma = S1 + S2
         vc = self.problem.interval_coefficients[z, i]
         kap = float(vc[1])
