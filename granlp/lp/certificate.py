@@ -85,7 +85,20 @@ class Certificate:
     check: CertificateCheck = None
 
     def support_layers(self, formulation, rel=1e-8):
-        """Layers whose equilibrium rows carry a multiplier above ``rel`` of the largest (where the proof lives)."""
+        """Layers whose equilibrium rows carry a multiplier above ``rel`` of the largest (where the proof lives).
+
+        Parameters
+        ----------
+        formulation : Formulation
+            The program the certificate refutes.
+        rel : float
+            Threshold relative to the largest multiplier.
+
+        Returns
+        -------
+        numpy.ndarray of int
+            The layers ``z``.
+        """
         big = np.abs(self.y_eq) > rel * max(np.abs(self.y_eq).max(initial=0.0), 1e-300)
         return np.unique(formulation.row_z[: formulation.n_eq][big])
 

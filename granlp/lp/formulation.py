@@ -180,7 +180,20 @@ class Formulation:
 
     # -- indexing ----------------------------------------------------------
     def col(self, z, i, var):
-        """Column of variable ``var`` (``"q1"``, ``"q2"``, ``"s1"``, ``"s2"`` or 0..3) of bead ``(z, i)``."""
+        """Column of variable ``var`` (``"q1"``, ``"q2"``, ``"s1"``, ``"s2"`` or 0..3) of bead ``(z, i)``.
+
+        Parameters
+        ----------
+        z, i : int
+            The bead (layer, column).
+        var : str or int
+            The variable.
+
+        Returns
+        -------
+        int
+            Column index in ``x``.
+        """
         k = self.bead_index[z, i]
         if k < 0:
             raise IndexError(f"no bead at (z={z}, i={i})")
@@ -192,8 +205,14 @@ class Formulation:
 
         Parameters
         ----------
+        z, i : int
+            The bead (layer, column).
         quantity : {"p", "charge", "q1", "q2", "s1", "s2"}
             ``p = s1 - s2`` (the bead's free parameter), ``charge = C = q1 + q2``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (4N,)
         """
         c = np.zeros(self.n_vars)
         if quantity == "p":
@@ -209,14 +228,34 @@ class Formulation:
         return c
 
     def to_vector(self, q1, q2, s1, s2):
-        """Network arrays ``(depth, width)`` -> the variable vector ``x`` (physical)."""
+        """Network arrays ``(depth, width)`` -> the variable vector ``x`` (physical).
+
+        Parameters
+        ----------
+        q1, q2, s1, s2 : numpy.ndarray, shape (depth, width)
+            A network's forces.
+
+        Returns
+        -------
+        numpy.ndarray, shape (4N,)
+        """
         x = np.empty(self.n_vars)
         for j, a in enumerate((q1, q2, s1, s2)):
             x[j::4] = np.asarray(a, dtype=float)[self.bead_z, self.bead_i]
         return x
 
     def to_arrays(self, x):
-        """Variable vector ``x`` -> ``(q1, q2, s1, s2)`` arrays ``(depth, width)`` (0 off-mask)."""
+        """Variable vector ``x`` -> ``(q1, q2, s1, s2)`` arrays ``(depth, width)`` (0 off-mask).
+
+        Parameters
+        ----------
+        x : numpy.ndarray, shape (4N,)
+            Variable vector (physical units).
+
+        Returns
+        -------
+        q1, q2, s1, s2 : numpy.ndarray, shape (depth, width)
+        """
         out = []
         for j in range(4):
             a = np.zeros(self.problem.shape)
@@ -232,6 +271,11 @@ class Formulation:
         eq, cone, bound : numpy.ndarray
             ``|A_eq x - rhs|`` per equality row, ``max(-(cone row), 0)`` per cone row,
             ``max(col_lo - x, 0)`` per column.
+
+        Parameters
+        ----------
+        x : numpy.ndarray, shape (4N,)
+            Variable vector (physical units).
         """
         ax = self.A @ x
         eq = np.abs(ax[: self.n_eq] - self.row_lo[: self.n_eq])
@@ -264,7 +308,17 @@ def _cone_triplets(S, n_eq):
 
 
 def assemble(problem):
-    """Build the :class:`Formulation` of ``problem`` (one call, sparse)."""
+    """Build the :class:`Formulation` of ``problem`` (one call, sparse).
+
+    Parameters
+    ----------
+    problem : Problem
+        The piling and contact law.
+
+    Returns
+    -------
+    Formulation
+    """
     return Formulation(problem)
 
 

@@ -114,14 +114,26 @@ class LinearProgram:
     # -- model -----------------------------------------------------------------
     @property
     def n_beads(self):
+        """Number of beads ``N`` of the piling (int)."""
         return self.formulation.n_beads
 
     def fixed_beads(self):
-        """Boolean (N,) of the fixed beads (:class:`Formulation` order)."""
+        """Boolean (N,) of the fixed beads (:class:`Formulation` order).
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (N,)
+        """
         return self._fixed.copy()
 
     def fixed_values(self):
-        """(N, 4) fixed ``(q1, q2, s1, s2)`` (zeros for free beads)."""
+        """(N, 4) fixed ``(q1, q2, s1, s2)`` (zeros for free beads).
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, 4)
+            Units of the bead weight.
+        """
         return self._fixed_x.copy()
 
     def fix_beads(self, mask, values):
@@ -164,13 +176,27 @@ class LinearProgram:
         self.version["bounds"] += 1
 
     def fix_layers(self, k, values):
-        """Fix every bead of the top ``k`` layers (``z < k``) to ``values`` (see :meth:`fix_beads`)."""
+        """Fix every bead of the top ``k`` layers (``z < k``) to ``values`` (see :meth:`fix_beads`).
+
+        Parameters
+        ----------
+        k : int
+            Number of top layers fixed.
+        values : Networks or tuple of four arrays (depth, width)
+            ``(q1, q2, s1, s2)``, physical units, as :meth:`fix_beads`.
+        """
         mask = np.zeros(self.problem.shape, dtype=bool)
         mask[: int(k)] = True
         self.fix_beads(mask, values)
 
     def unfix(self, mask=None):
-        """Free the beads of ``mask`` (all beads if None)."""
+        """Free the beads of ``mask`` (all beads if None).
+
+        Parameters
+        ----------
+        mask : numpy.ndarray of bool, shape (depth, width), optional
+            Beads freed (default all).
+        """
         if mask is None:
             self._fixed[:] = False
         else:
@@ -211,7 +237,20 @@ class LinearProgram:
         return len(self._extra) - 1
 
     def require_charge(self, z, i, at_least=-np.inf, at_most=np.inf):
-        """Extra row ``at_least <= C(z, i) <= at_most`` on the charge ``C = q1 + q2``."""
+        """Extra row ``at_least <= C(z, i) <= at_most`` on the charge ``C = q1 + q2``.
+
+        Parameters
+        ----------
+        z, i : int
+            The bead (layer, column).
+        at_least, at_most : float
+            Bounds on ``C`` (units of the bead weight; infinite: no bound).
+
+        Returns
+        -------
+        int
+            Index of the new row (as :meth:`add_constraint`).
+        """
         return self.add_constraint({(z, i, "charge"): 1.0}, at_least, at_most)
 
     def clear_constraints(self):
@@ -220,7 +259,13 @@ class LinearProgram:
         self.version["rows"] += 1
 
     def extra_rows(self):
-        """``(E, lo, hi)``: the extra rows as a sparse matrix (physical units) and bounds."""
+        """``(E, lo, hi)``: the extra rows as a sparse matrix (physical units) and bounds.
+
+        Returns
+        -------
+        E : scipy.sparse.csr_matrix, shape (rows, 4N)
+        lo, hi : numpy.ndarray, shape (rows,)
+        """
         F = self.formulation
         if not self._extra:
             return sp.csr_matrix((0, F.n_vars)), np.zeros(0), np.zeros(0)
@@ -250,7 +295,17 @@ class LinearProgram:
         self.version["cost"] += 1
 
     def set_bead_objective(self, z, i, quantity="p", sense="min"):
-        """Objective: one bead's ``quantity`` (``"p"``, ``"charge"``, ``"q1"``, ...)."""
+        """Objective: one bead's ``quantity`` (``"p"``, ``"charge"``, ``"q1"``, ...).
+
+        Parameters
+        ----------
+        z, i : int
+            The bead (layer, column).
+        quantity : {"p", "charge", "q1", "q2", "s1", "s2"}
+            The bead's quantity.
+        sense : {"min", "max"}
+            Minimise or maximise.
+        """
         self.set_objective(self.formulation.quantity_row(z, i, quantity), sense)
 
     # -- the scaled standard form the backends see ----------------------------------
@@ -314,12 +369,28 @@ class LinearProgram:
         return purify(self, u, reduced_costs, zero)
 
     def to_physical(self, u):
-        """Scaled edge weights ``u`` -> physical ``x``."""
+        """Scaled edge weights ``u`` -> physical ``x``.
+
+        Parameters
+        ----------
+        u : numpy.ndarray
+            Edge weights of the scaled standard form.
+
+        Returns
+        -------
+        numpy.ndarray, shape (4N,)
+            ``(q1, q2, s1, s2)`` per bead, units of the bead weight.
+        """
         return self._d * (self._Tbig @ u)
 
     # -- solving ----------------------------------------------------------------------
     def objective_vector(self):
-        """The objective's coefficients ``c`` (physical units, (4N,)), whatever the sense."""
+        """The objective's coefficients ``c`` (physical units, (4N,)), whatever the sense.
+
+        Returns
+        -------
+        numpy.ndarray, shape (4N,)
+        """
         return self._c
 
     def _get_backend(self):
@@ -374,7 +445,18 @@ class LinearProgram:
         return check_result(self, raw, time.perf_counter() - t0, check=check, raise_on_error=raise_on_error)
 
     def feasible(self, **kw):
-        """Solve with a zero objective; returns the :class:`LPResult`."""
+        """Solve with a zero objective; returns the :class:`LPResult`.
+
+        Parameters
+        ----------
+        **kw
+            Passed to :meth:`solve` (``time_limit``, ...).
+
+        Returns
+        -------
+        LPResult
+            ``status`` ``"optimal"`` (a network, verified) or ``"infeasible"`` (a verified certificate).
+        """
         c, s = self._c, self._sense
         self.set_objective(np.zeros(self.formulation.n_vars))
         try:
@@ -388,6 +470,20 @@ class LinearProgram:
 
         Two solves that differ only in the objective (HiGHS keeps its model and
         basis between them).  Returns the two :class:`LPResult`.
+
+        Parameters
+        ----------
+        z, i : int
+            The bead (layer, column).
+        quantity : {"p", "charge", "q1", "q2", "s1", "s2"}
+            The bead's quantity.
+        **kw
+            Passed to :meth:`solve` (``time_limit``, ...).
+
+        Returns
+        -------
+        lo, hi : LPResult
+            The minimising and the maximising solve.
         """
         self.set_bead_objective(z, i, quantity, "min")
         lo = self.solve(**kw)
@@ -402,6 +498,20 @@ class LinearProgram:
         ------
         InfeasibleProblemError
             When no network satisfies the program (with the verified certificate).
+
+        Parameters
+        ----------
+        z, i : int
+            The bead (layer, column).
+        quantity : {"p", "charge", "q1", "q2", "s1", "s2"}
+            The bead's quantity.
+        **kw
+            Passed to :meth:`solve` (``time_limit``, ...).
+
+        Returns
+        -------
+        (float, float)
+            Minimum and maximum, units of the bead weight.
         """
         lo, hi = self.bead_extrema(z, i, quantity, **kw)
         for r in (lo, hi):
@@ -438,6 +548,13 @@ class LinearProgram:
         n_active, n_open : int
             Coulomb-edge rows at their limit (``u_e = 0``; an open contact counts its
             two edges) and contacts with ``q = 0``.
+
+        Parameters
+        ----------
+        x : numpy.ndarray, shape (4N,)
+            A point (physical units).
+        tol : float
+            Relative tolerance.
         """
         F = self.formulation
         X = x.reshape(-1, 4)
@@ -451,7 +568,20 @@ class LinearProgram:
         return n_active, n_open
 
     def active_signature(self, x, tol):
-        """Hashable signature of the active set at ``x`` (to spot duplicate vertices)."""
+        """Hashable signature of the active set at ``x`` (to spot duplicate vertices).
+
+        Parameters
+        ----------
+        x : numpy.ndarray, shape (4N,)
+            A point (physical units).
+        tol : float
+            Relative tolerance.
+
+        Returns
+        -------
+        bytes
+            Equal for two points with the same active edges.
+        """
         F = self.formulation
         u = edge_weights(F.slopes, x.reshape(-1, 4))
         return np.packbits(u <= tol * F.layer_mean[F.bead_z][:, None]).tobytes()

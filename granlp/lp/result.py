@@ -69,10 +69,12 @@ class LPResult:
 
     @property
     def optimal(self):
+        """True when ``status == "optimal"`` (bool)."""
         return self.status == "optimal"
 
     @property
     def infeasible(self):
+        """True when ``status == "infeasible"`` (bool)."""
         return self.status == "infeasible"
 
     def __repr__(self):

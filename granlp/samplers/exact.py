@@ -264,6 +264,13 @@ class ExactSampler(IndependentSampler):
     )
 
     def options(self):
+        """The sampler's options, as stored in a network file's ``info``.
+
+        Returns
+        -------
+        dict
+            Option name -> value (JSON-serialisable).
+        """
         return {"method": self.method, "window": self.window, "lp_window": self.lp_window,
                 "fallback": self.fallback, "fallback_window": self.fallback_window,
                 "max_fallbacks": self.max_fallbacks, "max_redraws": self.max_redraws, "max_sweeps": self.max_sweeps, "rtol": self.rtol}
@@ -355,7 +362,22 @@ class ExactSampler(IndependentSampler):
 
     @staticmethod
     def visiting_order(rng_seed, depth, width):
-        """The ``(start, direction)`` that :meth:`build` draws first from ``rng_seed``."""
+        """The ``(start, direction)`` that :meth:`build` draws first from ``rng_seed``.
+
+        Parameters
+        ----------
+        rng_seed : int, SeedSequence or Generator
+            The network's seed.
+        depth, width : int
+            The grid.
+
+        Returns
+        -------
+        start : numpy.ndarray of int, shape (depth,)
+            First bead of each layer.
+        direction : numpy.ndarray of int, shape (depth,)
+            -1 or +1.
+        """
         rng = np.random.default_rng(rng_seed)
         start = rng.integers(0, width, size=depth)
         direction = np.where(rng.random(depth) < 0.5, -1, 1).astype(np.int64)
@@ -744,6 +766,20 @@ class ExactSampler(IndependentSampler):
         done by the sampler's strategy (:attr:`strategy`): exact rejection
         (``fallback="exact"``), LP-exact layers (``method="lp"``), or the window's
         dead-end loop with its fallback (:class:`DeadEndLoop`).
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The network's random stream.
+
+        Returns
+        -------
+        q1, q2, s1, s2 : numpy.ndarray, shape (depth, width)
+            The forces (units of the bead weight), not yet checked.
+        p, plo, phi : numpy.ndarray, shape (depth, width)
+            Each bead's ``p`` and the interval it was drawn from.
+        effort : dict
+            The cost record.
         """
         rng = np.random.default_rng(rng)
         D, W = self.problem.shape

@@ -96,6 +96,13 @@ class QModelSampler(IndependentSampler):
         self.distribution = distribution
 
     def options(self):
+        """The sampler's options, as stored in a network file's ``info``.
+
+        Returns
+        -------
+        dict
+            Option name -> value (JSON-serialisable).
+        """
         if self.distribution is not None:
             return {"distribution": getattr(self.distribution, "__name__", repr(self.distribution))}
         return {"distribution": "uniform", "q_min": 1.0 - self.q_max, "q_max": self.q_max}
@@ -106,7 +113,18 @@ class QModelSampler(IndependentSampler):
     )
 
     def fractions(self, rng):
-        """Draw the fractions ``q`` of every grid site, shape ``(depth, width)``."""
+        """Draw the fractions ``q`` of every grid site, shape ``(depth, width)``.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The network's random stream.
+
+        Returns
+        -------
+        numpy.ndarray, shape (depth, width)
+            Fractions in [0, 1].
+        """
         shape = self.problem.shape
         if self.distribution is not None:
             fr = np.asarray(self.distribution(rng, shape), dtype=float)

@@ -299,6 +299,13 @@ class SequentialBuilder(IndependentSampler):
     )
 
     def options(self):
+        """The sampler's options, as stored in a network file's ``info``.
+
+        Returns
+        -------
+        dict
+            Option name -> value (JSON-serialisable).
+        """
         return {
             "schedule": self.schedule, "k_start": self.k_start, "fails_per_step": self.fails_per_step,
             "k_max": self.k_max, "max_draws": self.max_draws, "local_reset": self.local_reset,
@@ -312,6 +319,20 @@ class SequentialBuilder(IndependentSampler):
         BuilderStalledError
             When the draw budget is exhausted (the partial network is attached to
             the error's ``effort`` as ``effort["partial"]``).
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The network's random stream.
+
+        Returns
+        -------
+        q1, q2, s1, s2 : numpy.ndarray, shape (depth, width)
+            The forces (units of the bead weight), not yet checked.
+        p : numpy.ndarray, shape (depth, width)
+            Each bead's free parameter ``p = s1 - s2``.
+        effort : dict
+            The cost record (draws, failures, deepest backtrack, ...).
         """
         rng = np.random.default_rng(rng)
         D, W = self.problem.shape

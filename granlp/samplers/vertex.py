@@ -91,7 +91,18 @@ class VertexSampler(IndependentSampler):
         return self._lp
 
     def random_objective(self, rng):
-        """Draw an objective vector (physical units, (4N,)) from the chosen distribution."""
+        """Draw an objective vector (physical units, (4N,)) from the chosen distribution.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator or seed
+            The network's random stream.
+
+        Returns
+        -------
+        numpy.ndarray, shape (4N,)
+            Coefficients of ``(q1, q2, s1, s2)`` per bead (physical units).
+        """
         rng = np.random.default_rng(rng)
         F = self.lp.formulation
         N = F.n_beads
@@ -148,6 +159,13 @@ class VertexSampler(IndependentSampler):
         return lp.formulation.to_arrays(res.x), effort
 
     def options(self):
+        """The sampler's options, as stored in a network file's ``info``.
+
+        Returns
+        -------
+        dict
+            Option name -> value (JSON-serialisable).
+        """
         return {"backend": self.backend, "objective": self.objective, "method": self.method,
                 "time_limit": self.time_limit}
 
