@@ -116,7 +116,7 @@ def test_bias_coefficients():
         ({"mu": float("nan")}, "finite"),
         ({"mu": 0.2, "bias": 2.0}, "bias b = 2.0"),
         ({"mu": 0.2, "bias": -2.0}, "bias b = -2.0"),
-        ({"mu": "abc"}, "must be a number"),
+        ({"mu": "abc"}, "must be a finite number"),
     ],
 )
 def test_contact_law_refuses_bad_input(kwargs, match):
