@@ -1,4 +1,4 @@
-"""Geometric disorder: per-contact angles (issue 7, docs/disorder.md).
+"""Geometric disorder: per-contact angles (docs/disorder.md).
 
 The independent reference here is plain vector mechanics: each contact force as a
 2-D vector applied at the contact point of a disc of radius 1/2, the contact's unit

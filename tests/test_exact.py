@@ -1,4 +1,4 @@
-"""Tests of the exact sequential sampler (issue 4)."""
+"""Tests of the exact sequential sampler."""
 
 import numpy as np
 import pytest
@@ -287,7 +287,7 @@ def test_dead_end_is_reported_or_repaired():
 @pytest.mark.parametrize("method", ["propagate", "certify"])
 @pytest.mark.parametrize("mu", [0.2, 0.4, 0.6])
 def test_seeded_ensemble_1000_networks(mu, method):
-    """Issue 4's ensemble with the window fallbacks: 1000 networks of 15 x 200, all
+    """The reference ensemble with the window fallbacks: 1000 networks of 15 x 200, all
     complete and verified.
 
     The dead ends of the finite window are counted and each one repaired by the
@@ -451,7 +451,7 @@ def test_exact_fallback_input_errors():
 
 @pytest.mark.parametrize("mu,count", [(0.2, 100), (0.4, 100), (0.6, 1000)])
 def test_exact_fallback_seeded_ensemble(mu, count):
-    """Issue 4's ensemble, default-size part (the 1000-network runs at mu = 0.2, 0.4 are slow).
+    """The reference ensemble, default-size part (the 1000-network runs at mu = 0.2, 0.4 are slow).
 
     15 x 200 slabs: every network complete and verified by the shared checker, no
     fallback that changes the measure and no kept draw undone; the window's dead ends
@@ -469,7 +469,7 @@ def test_exact_fallback_seeded_ensemble(mu, count):
 @pytest.mark.slow
 @pytest.mark.parametrize("mu", [0.2, 0.4, 0.6])
 def test_exact_fallback_seeded_ensemble_1000(mu):
-    """Issue 4's ensemble in full: 1000 networks of 15 x 200 by the exact measure."""
+    """The reference ensemble in full: 1000 networks of 15 x 200 by the exact measure."""
     pb = gl.Problem.create(gl.slab(15, 200), mu)
     nets = ExactSampler(pb).run(1000, seed=2026)
     assert len(nets) == 1000

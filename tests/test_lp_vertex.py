@@ -86,7 +86,7 @@ def test_cli_sample_feasible_envelope(tmp_path, capsys):
 @pytest.mark.slow
 @pytest.mark.parametrize("backend", ["clarabel", "highs"])
 def test_15x1000_vertex_is_exact(backend):
-    """The issue's size: one verified exact vertex (speed is measured in scripts/bench_lp.py, not here)."""
+    """15 x 1000: one verified exact vertex (speed is measured in scripts/bench_lp.py, not here)."""
     pr = gl.Problem.create(gl.slab(15, 1000), 0.4)
     nets = VertexSampler(pr, backend=backend).run(1, seed=7)
     assert gl.check(nets).ok

@@ -1,4 +1,4 @@
-"""The uniform sampler on pilings with per-contact angles (geometric disorder, issue 7).
+"""The uniform sampler on pilings with per-contact angles (geometric disorder).
 
 - d = 0 gives bit for bit the chains of the code before disorder was supported
   (digests of runs stored before the change), with the regular lattice's compiled
