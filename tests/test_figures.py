@@ -1,4 +1,4 @@
-"""Every paper figure regenerates in quick mode (about 15 s in all)."""
+"""Every paper figure regenerates in quick mode (105 s of CPU in all, measured 2026-12-16)."""
 
 import json
 import subprocess
@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_make_figures_quick(tmp_path):
     out = subprocess.run(
         [sys.executable, str(ROOT / "scripts" / "make_figures.py"), "--quick", "--out", str(tmp_path)],
-        capture_output=True, text=True, timeout=600,
+        capture_output=True, text=True, timeout=3600,  # a safety net only: minutes on a loaded machine
     )
     assert out.returncode == 0, out.stderr
     for n in FIGURES:
