@@ -20,7 +20,8 @@ import pytest
 
 numpydoc_validate = pytest.importorskip("numpydoc.validate")
 
-MODULES = ("granlp.observables", "granlp.compare", "granlp.plotting", "granlp.figures")
+MODULES = ("granlp", "granlp.observables", "granlp.lp", "granlp.ensemble", "granlp.compare", "granlp.plotting",
+           "granlp.figures")
 CHECKS = {"GL08", "SS01", "PR01", "PR02", "RT01"}
 
 
@@ -89,5 +90,6 @@ def test_numpydoc(path):
 
 
 def test_the_api_is_covered():
-    assert "granlp.observables.ChargeDistribution.sigma_f" in API and "granlp.compare.compare" in API
-    assert len(API) > 80
+    assert "granlp.Networks.stress" in API and "granlp.observables.ChargeDistribution.sigma_f" in API
+    assert "granlp.compare.compare" in API and "granlp.LinearProgram.bead_range" in API
+    assert len(API) > 200

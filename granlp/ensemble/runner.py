@@ -61,7 +61,20 @@ __all__ = ["run_ensemble", "EnsembleResult", "default_chunk_size", "load_result"
 
 def default_chunk_size(count, groups=20):
     """Networks per chunk: ``clip(count // (4 groups), 1, 64)`` — a function of
-    ``count`` (and the groups) only, so that the result never depends on the workers."""
+    ``count`` (and the groups) only, so that the result never depends on the workers.
+
+    Parameters
+    ----------
+    count : int
+        Networks of the run.
+    groups : int
+        Jackknife groups.
+
+    Returns
+    -------
+    int
+        Networks per chunk, 1 to 64.
+    """
     return int(max(1, min(64, int(count) // (4 * int(groups)))))
 
 
@@ -88,6 +101,21 @@ def run_chunk(sampler, templates, root_entropy, spawn_key, k, start, stop, batch
     dict
         ``chunk``, ``n``, ``states`` (``{name: (group, state, geometry, law)}``),
         ``effort`` (summed per-network cost records plus ``seconds``).
+
+    Parameters
+    ----------
+    sampler : Sampler
+        The sampler.
+    templates : dict of str -> Observable
+        Empty observables.
+    root_entropy, spawn_key
+        The run's root ``SeedSequence``.
+    k : int
+        Chunk number.
+    start, stop : int
+        Networks ``start .. stop-1``.
+    batch : int
+        Networks accumulated at a time.
     """
     t0 = time.perf_counter()
     root = np.random.SeedSequence(root_entropy, spawn_key=tuple(spawn_key))
@@ -168,6 +196,7 @@ class EnsembleResult:
 
     @property
     def complete(self):
+        """True when every requested network has been accumulated (bool)."""
         return self.count == self.requested
 
     def verdict(self):
@@ -188,7 +217,13 @@ class EnsembleResult:
             warnings.warn(self.verdict(), ConvergenceWarning, stacklevel=3)
 
     def cost_per_network(self):
-        """Worker seconds per network (drawing, checking and accumulating)."""
+        """Worker seconds per network (drawing, checking and accumulating).
+
+        Returns
+        -------
+        float
+            Wall-clock seconds per network.
+        """
         return self.effort.get("seconds", float("nan")) / max(self.count, 1)
 
     def summary(self, tail_window=(1.5, None), beta_at=(1.0, 3.0)):
@@ -200,6 +235,18 @@ class EnsembleResult:
         interior for a heap), ``coulomb_fraction`` (contacts at the Coulomb limit),
         ``kappa`` (overload loss per layer), ``dip`` (heap
         centre minus shoulder).  Each with its jackknife error.
+
+        Parameters
+        ----------
+        tail_window : (float, float or None)
+            Window of the tail fit of ``P(f)``.
+        beta_at : sequence of float
+            Values of ``f`` at which ``<beta>`` is reported.
+
+        Returns
+        -------
+        dict
+            Name -> float or str (each estimate with its ``_err``).
         """
         out = {"networks": self.count, "sampler": self.signature.get("sampler"),
                "mu": self.signature["problem"]["mu"], "bias": self.signature["problem"]["bias"],
@@ -245,7 +292,18 @@ class EnsembleResult:
         return out
 
     def save(self, path):
-        """Write the result (the checkpoint format, :mod:`granlp.ensemble.checkpoint`; no pickle)."""
+        """Write the result (the checkpoint format, :mod:`granlp.ensemble.checkpoint`; no pickle).
+
+        Parameters
+        ----------
+        path : str or path
+            The result file (``.npz``, written atomically).
+
+        Returns
+        -------
+        str
+            The path written.
+        """
         data = _checkpoint_data(self.signature, self.observables, len(_chunks(self.count, self.chunk_size)), {},
                                 self.effort, self.elapsed, self.count, diagnostics=self.diagnostics)
         return save_checkpoint(path, data)
@@ -276,7 +334,17 @@ def _result_from_data(data):
 
 
 def load_result(path):
-    """Read a result (or checkpoint) file; a checkpoint gives the merged part so far."""
+    """Read a result (or checkpoint) file; a checkpoint gives the merged part so far.
+
+    Parameters
+    ----------
+    path : str or path
+        A result or checkpoint written by :meth:`EnsembleResult.save` or :func:`run_ensemble`.
+
+    Returns
+    -------
+    EnsembleResult
+    """
     return _result_from_data(load_checkpoint(path))
 
 

@@ -490,6 +490,11 @@ class UniformSampler(ChainSampler):
         -------
         numpy.ndarray, shape (depth, width)
             ``p`` of the centre (0 on beads that carry no force).
+
+        Parameters
+        ----------
+        max_beads : int
+            Largest piling for which the dense LP is attempted.
         """
         from scipy.optimize import linprog
 
