@@ -114,8 +114,8 @@ from ..errors import BuilderStalledError, InvalidParameterError, SolverError
 from ..lp.formulation import Formulation
 from ..lp.backends.highs import FreshWindow, HighsWindow
 from ..options import Option
-from ._tvpi import general_window_kernel
-from ._propagate import CERT_EFFORT_FIELDS, DEAD_END, EFFORT_FIELDS, NEED_LP, OK, certify_kernel, window_kernel
+from ._propagate import (CERT_EFFORT_FIELDS, DEAD_END, EFFORT_FIELDS, NEED_LP, OK, certify_kernel, window_kernel,
+                         window_record)
 from .base import IndependentSampler
 
 #: The window LP of one position, built fresh (:class:`granlp.lp.backends.highs.FreshWindow`).
@@ -224,19 +224,10 @@ class ExactSampler(IndependentSampler):
         if np.any(both & (ur != nxt)):
             raise InvalidParameterError("the exact sampler needs the sheared index convention: "
                                         "upper-right column = upper-left column + 1")
-        self._vcoef = np.ascontiguousarray(problem.interval_coefficients, dtype=float)
         self._form = Formulation(problem)
         self._windows = {}
-        F = self._form
-        A = F.A.tocsr()
-        self._csr = (A.indptr.astype(np.int64), A.indices.astype(np.int64), A.data.astype(float),
-                     F.row_lo.astype(float), F.row_hi.astype(float))
-        self._cl0 = np.maximum(F.col_lo, -F.implied_bound).astype(float)
-        self._cu0 = np.minimum(F.col_hi, F.implied_bound).astype(float)
-        self._static = (np.ascontiguousarray(g.mask), bool(g.cyclic),
-                        np.ascontiguousarray(ul), np.ascontiguousarray(ur),
-                        np.ascontiguousarray(g.lid, dtype=float), float(g.weight),
-                        np.ascontiguousarray(problem.slopes, dtype=float))
+        self._lat = K.lattice(problem, compact=problem.regular)
+        self._win = window_record(self._form, self.window, self.rtol, self.max_sweeps)
 
     def __getstate__(self):
         # the persistent HiGHS window models are rebuilt where the sampler is unpickled
@@ -281,16 +272,8 @@ class ExactSampler(IndependentSampler):
         if self._general:
             if replay:
                 raise InvalidParameterError("replay() needs the regular lattice")
-            g = self.problem.geometry
-            return general_window_kernel(g.mask, bool(g.cyclic), g.upper_left, g.upper_right,
-                                         np.asarray(g.lid, dtype=float), float(g.weight),
-                                         self._vcoef, start, direction, rng, z0, z1, self.rtol, int(resume_k),
-                                         float(ovr[0]), float(ovr[1]), *arrays, eff)
-        F = self._form
-        return window_kernel(*self._static, start, direction, rng, z0, z1, self.rtol,
-                             self.window, *self._csr, self._cl0, self._cu0, F.bead_index, F.n_beads,
-                             self.max_sweeps, bool(replay), int(resume_k), float(ovr[0]), float(ovr[1]),
-                             *arrays, eff)
+        return window_kernel(self._lat, self._win, start, direction, rng, z0, z1, bool(replay),
+                             (int(resume_k), float(ovr[0]), float(ovr[1])), tuple(arrays), eff)
 
     def replay(self, p, start, direction):
         """Window intervals along a given history (no drawing).
@@ -441,8 +424,8 @@ class ExactSampler(IndependentSampler):
         ceff = np.zeros(len(CERT_EFFORT_FIELDS), dtype=np.int64)
         resume_k, ovr = 0, (-math.inf, math.inf)
         while True:
-            zz, status, kk = certify_kernel(*self._static, start, direction, rng, z, z + 1, self.rtol,
-                                            resume_k, ovr[0], ovr[1], self.cert_shrink, *arrays, ceff)
+            zz, status, kk = certify_kernel(self._lat, self._win, start, direction, rng, z, z + 1,
+                                            (resume_k, *ovr), self.cert_shrink, tuple(arrays), ceff)
             if status != NEED_LP:
                 break
             r = self._window2_range(zz, kk, start, direction, arrays, eff)
@@ -515,8 +498,8 @@ class ExactSampler(IndependentSampler):
         ok = False
         for _ in range(4 * D + self.witness_tries):
             if certify and z < zc:
-                z, status, kk = certify_kernel(*self._static, start, direction, aux, z, zc, self.rtol,
-                                               rk, ovr[0], ovr[1], self.cert_shrink, *work, ckeff)
+                z, status, kk = certify_kernel(self._lat, self._win, start, direction, aux, z, zc,
+                                               (rk, *ovr), self.cert_shrink, tuple(work), ckeff)
                 if status == OK:
                     rk = 0
                     continue
@@ -815,8 +798,8 @@ class ExactSampler(IndependentSampler):
             return self._kernel(z, D, start, direction, rng, arrays, keff)
         resume_k, ovr = 0, (-math.inf, math.inf)
         while True:
-            z, status, kk = certify_kernel(*self._static, start, direction, rng, z, D, self.rtol,
-                                           resume_k, ovr[0], ovr[1], self.cert_shrink, *arrays, keff)
+            z, status, kk = certify_kernel(self._lat, self._win, start, direction, rng, z, D,
+                                           (resume_k, *ovr), self.cert_shrink, tuple(arrays), keff)
             if status != NEED_LP:
                 return z, status
             r = self._window2_range(z, kk, start, direction, arrays, eff)

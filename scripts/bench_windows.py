@@ -1,0 +1,90 @@
+#!/usr/bin/env python
+"""Speed of the exact sampler's window kernels, this tree against another checkout.
+
+Times ``ExactSampler(problem, fallback=...).run(n)`` (kernels, fallbacks and the
+shared checker) on 15 x 200 and 15 x 1000 slabs, mu = 0.2, 0.4, 0.6, with
+``fallback="redraw"`` and ``"certify"`` (both draw with the one-layer window kernel;
+``certify`` redraws the layer above a dead end with the two-layer certificates).
+Each round runs one child process per tree, in turn (interleaved), and the best
+round of each is kept; the ratio is this tree over the other one.
+
+    python scripts/bench_windows.py --other /path/to/checkout [--rounds 5]
+
+Without ``--other`` it prints this tree's times only.  The machine's other jobs
+perturb the figures: compare the ratio, not the seconds.
+"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CASES = [(depth, mu, fb) for depth in (200, 1000) for mu in (0.2, 0.4, 0.6) for fb in ("redraw", "certify")]
+
+
+def count(depth, mu, fb):
+    """Networks per timing: fewer where the LP dominates (certify at low mu)."""
+    if fb == "certify" and mu < 0.5:
+        return 2 if depth == 1000 else 4
+    return 10 if depth == 1000 else 20
+
+
+def child():
+    import numpy as np
+
+    import granlp as gl
+    from granlp.samplers.exact import ExactSampler
+
+    out = {}
+    warm = gl.Problem.create(gl.slab(15, 20), 0.3)
+    for fb in ("redraw", "certify"):
+        ExactSampler(warm, fallback=fb).run(2, seed=0)
+    for depth, mu, fb in CASES:
+        pb = gl.Problem.create(gl.slab(15, depth), mu)
+        ex = ExactSampler(pb, fallback=fb)
+        n = count(depth, mu, fb)
+        t0 = time.perf_counter()
+        ex.run(n, seed=np.random.SeedSequence(2024))
+        out[f"{depth} {mu} {fb}"] = (time.perf_counter() - t0) / n
+    print(json.dumps(out))
+
+
+def run_tree(tree):
+    env = dict(os.environ, PYTHONPATH=tree)
+    res = subprocess.run([sys.executable, os.path.abspath(__file__), "--child"], env=env, cwd=tree,
+                         capture_output=True, text=True, check=True)
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--other", help="checkout to compare against (its granlp is imported from there)")
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.child:
+        child()
+        return
+    trees = [("this", HERE)] + ([("other", os.path.abspath(args.other))] if args.other else [])
+    best = {name: {} for name, _ in trees}
+    for r in range(args.rounds):
+        for name, tree in (trees if r % 2 == 0 else trees[::-1]):
+            for k, v in run_tree(tree).items():
+                best[name][k] = min(v, best[name].get(k, float("inf")))
+        print(f"round {r + 1}/{args.rounds} done", file=sys.stderr, flush=True)
+    print(f"ExactSampler.run, seconds per network, best of {args.rounds} interleaved rounds")
+    head = f"{'slab':>8} {'mu':>4} {'fallback':>8} {'this':>10}"
+    print(head + (f" {'other':>10} {'ratio':>6}" if args.other else ""))
+    for depth, mu, fb in CASES:
+        k = f"{depth} {mu} {fb}"
+        line = f"{'15x' + str(depth):>8} {mu:4.1f} {fb:>8} {best['this'][k]:10.4f}"
+        if args.other:
+            line += f" {best['other'][k]:10.4f} {best['this'][k] / best['other'][k]:6.2f}"
+        print(line)
+
+
+if __name__ == "__main__":
+    main()
