@@ -23,9 +23,15 @@ a box per variable.  The pieces every window kernel needs are here, once:
     layer's forces once its ``p`` are drawn.
 
 A layer's state is one array ``ch`` of shape ``(N_CHAIN, width)`` (:func:`new_chain`)
-whose rows are named by :data:`LO` ... :data:`S2` (one array argument: a helper that
-reads it inside branches costs one reference count, not one per row).  Effort
-records are int64 arrays indexed by :class:`Effort`.
+whose rows are named by :data:`LO` ... :data:`S2`.  Effort records are int64 arrays
+indexed by :class:`Effort`.
+
+Speed: the helpers branch around their array reads, so numba's reference counting of
+their array arguments would cost more than their work (measured: a relaxation
+round called with the lattice and window records took 4 times its own work).  They
+are therefore inlined (``inline="always"``) into kernel cores compiled without
+reference counting (``_nrt=False``): a core allocates nothing, its caller allocates
+the work arrays once per call.  Only :func:`new_chain` allocates.
 """
 
 from enum import IntEnum
@@ -145,14 +151,15 @@ def sigma_interval(Q1, Q2, w, a1, b1, a2, b2):
     return lo, hi
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def layer_boxes(lat, z, q1, q2, s1, s2, ch):
     """The box of every bead of layer ``z``, into ``ch``; returns the layer's load scale.
 
     Parameters
     ----------
     lat : Lattice
-        The lattice record (:func:`granlp._kernels.lattice`); its ``coef`` chooses
+        The lattice record (:func:`granlp._kernels.lattice`; any record with its
+        fields ``mask, ul, ur, cyclic, lid, w, coef, slopes``); its ``coef`` chooses
         the physics (compact 60 degree slopes or per-contact table).
     z : int
         The layer; ``q1, q2, s1, s2`` (depth-by-width arrays, or any arrays indexed
@@ -168,7 +175,7 @@ def layer_boxes(lat, z, q1, q2, s1, s2, ch):
     float
         ``1 + mean vertical load received per bead``, the scale of the tolerances.
     """
-    mask, ul, ur, lr, ll, cyclic, lid, w, coef = lat
+    mask, ul, ur, lid, w, coef, slopes = lat.mask, lat.ul, lat.ur, lat.lid, lat.w, lat.coef, lat.slopes
     load = 0.0
     nb = 0
     for i in range(mask.shape[1]):
@@ -177,7 +184,7 @@ def layer_boxes(lat, z, q1, q2, s1, s2, ch):
         Q1, Q2, T1, T2 = incoming(ul, ur, lid, q1, q2, s1, s2, z, i)
         Sigma = T1 + T2
         v1, v2 = bead_base(coef, z, i, Q1, Q2, T1, T2, w)
-        lo, hi = bead_interval(coef, z, i, v1, v2, Sigma)
+        lo, hi = bead_interval(coef, slopes, z, i, v1, v2, Sigma)
         kap, _ = bead_shift(coef, z, i, 0.0, 0.0, 1.0)
         ch[SG, i] = Sigma
         ch[V1, i] = v1
@@ -190,7 +197,7 @@ def layer_boxes(lat, z, q1, q2, s1, s2, ch):
     return 1.0 + load / max(nb, 1)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def crossed(mask, z, ch, tol):
     """Whether some bead of layer ``z`` has crossed bounds (``LO > HI + tol``)."""
     dead = False
@@ -200,7 +207,7 @@ def crossed(mask, z, ch, tol):
     return dead
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def differences(lat, z, ch, tol):
     """The constraints of layer ``z + 1`` on layer ``z`` (regular lattice), into ``ch``.
 
@@ -217,12 +224,12 @@ def differences(lat, z, ch, tol):
         ``dead``: some constraint is empty.  ``closed``: every bead of layer ``z + 1``
         links two beads and the lattice is cyclic (the constraints form a cycle).
     """
-    mask, ul, ur, lr, ll, cyclic, lid, w, coef = lat
+    mask, ul, ur, w, slopes = lat.mask, lat.ul, lat.ur, lat.w, lat.slopes
     W = mask.shape[1]
     for j in range(W):
         ch[EDGE, j] = 0.0
     dead = False
-    closed = cyclic
+    closed = lat.cyclic
     # layer z seen as one row of forces received by layer z + 1
     ulz = ul[z:z + 2]
     urz = ur[z:z + 2]
@@ -236,7 +243,7 @@ def differences(lat, z, ch, tol):
         a = ul[z + 1, m]
         b = ur[z + 1, m]
         Q1, Q2, Sa, Sb = received(ulz, urz, cq1, cq2, cs, cs, 1, m)
-        a1, b1, a2, b2 = bead_slopes(coef, z + 1, m)
+        a1, b1, a2, b2 = bead_slopes(slopes, z + 1, m)
         sl, sh = sigma_interval(Q1, Q2, w, a1, b1, a2, b2)
         if a >= 0 and b >= 0:
             ch[EDGE, a] = 1.0
@@ -265,7 +272,7 @@ def differences(lat, z, ch, tol):
     return dead, closed
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def cycle_dead(ch, tol):
     """Whether the differences round a closed cycle cannot sum to 0 (an empty system)."""
     W = ch.shape[1]
@@ -277,7 +284,7 @@ def cycle_dead(ch, tol):
     return tl > tol * W or th < -tol * W
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def relax(ch, laps):
     """Tight bounds of the chain: ``laps`` relaxation laps each way (2 on a cycle, 1 on a path)."""
     W = ch.shape[1]
@@ -346,7 +353,7 @@ def _walk(ch, j0, step):
     return steps
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def pin(ch, j0):
     """Propagate the bounds of bead ``j0`` (just fixed) outwards, both ways, until nothing changes.
 
@@ -361,7 +368,7 @@ def position(first, step, kk, W):
     return (first + step * kk) % W
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def layer_order(mask, z, start, direction, order):
     """The beads of layer ``z`` in visiting order, into ``order``; returns their number."""
     W = mask.shape[1]
@@ -392,10 +399,10 @@ def clip_resume(lo, hi, resume):
     return lo, hi
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def write_layer(lat, z, ch, q1, q2, s1, s2, p):
     """The forces of layer ``z`` from its drawn ``p`` (``q`` by the bead physics, eq. 5; ``s`` split)."""
-    mask, ul, ur, lr, ll, cyclic, lid, w, coef = lat
+    mask, coef = lat.mask, lat.coef
     for i in range(mask.shape[1]):
         if mask[z, i]:
             pv = p[z, i]

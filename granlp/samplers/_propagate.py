@@ -43,7 +43,7 @@ from .._kernels.window import (
     take, uniform, write_layer,
 )
 
-__all__ = ["Window", "window_record", "sigma_interval", "window_kernel", "propagate_rows", "certify_kernel",
+__all__ = ["Window", "Band", "window_record", "sigma_interval", "window_kernel", "propagate_rows", "certify_kernel",
            "Effort", "EFFORT_FIELDS", "CERT_EFFORT_FIELDS", "DEAD_END", "OK", "NEED_LP"]
 
 
@@ -82,6 +82,24 @@ class Window(NamedTuple):
     cu0: np.ndarray
     bead_index: np.ndarray
     n_beads: int
+
+
+class Band(NamedTuple):
+    """Layers ``z .. z+2`` of a regular lattice record, seen alone (the two-layer certificates).
+
+    The fields of :class:`granlp._kernels.Lattice` that the window helpers read:
+    ``mask, ul, ur`` restricted to the three layers, the rest as in the record
+    (compact physics: ``coef`` and ``slopes`` do not depend on the layer).
+    """
+
+    mask: np.ndarray
+    ul: np.ndarray
+    ur: np.ndarray
+    cyclic: bool
+    lid: np.ndarray
+    w: float
+    coef: np.ndarray
+    slopes: np.ndarray
 
 
 def window_record(form, K=1, rtol=1e-12, max_sweeps=30):
@@ -199,12 +217,12 @@ def _window_rows(lat, win, cols, z, ch):
 
     Layer ``z - 1`` and the ``q`` of layer ``z`` are frozen (fixed), the ``s`` of
     layer ``z`` and every column of layers ``z+1 .. z+K`` start from the valid bounds
-    ``cl0, cu0``.  Returns the rows (eq. 4 and the cone) of the beads of layers
-    ``z+1 .. z+K``.
+    ``cl0, cu0``.  The rows (eq. 4 and the cone) of the beads of layers ``z+1 ..
+    z+K`` are written to the buffer ``cols[3]``; returns their number.
     """
     mask = lat.mask
     D, W = mask.shape
-    cl, cu, free = cols
+    cl, cu, free, rows = cols
     cl0 = win.cl0
     cu0 = win.cu0
     bead_index = win.bead_index
@@ -227,12 +245,6 @@ def _window_rows(lat, win, cols, z, ch):
     for zz in range(z + 1, zk + 1):
         for i in range(W):
             if mask[zz, i]:
-                nrows += 7
-    rows = np.empty(nrows, dtype=np.int64)
-    nrows = 0
-    for zz in range(z + 1, zk + 1):
-        for i in range(W):
-            if mask[zz, i]:
                 k = bead_index[zz, i]
                 for v in range(4):
                     cl[4 * k + v] = cl0[4 * k + v]
@@ -243,7 +255,7 @@ def _window_rows(lat, win, cols, z, ch):
                 for r in range(4):
                     rows[nrows] = 3 * win.n_beads + 4 * k + r
                     nrows += 1
-    return rows
+    return nrows
 
 
 @numba.njit(cache=True)
@@ -255,7 +267,7 @@ def _rows_round(lat, win, cols, rows, z, ch, tol, scale):
     """
     mask, ul, ur = lat.mask, lat.ul, lat.ur
     W = mask.shape[1]
-    cl, cu, free = cols
+    cl, cu, free = cols[0], cols[1], cols[2]
     bead_index = win.bead_index
     for i in range(W):
         if mask[z, i]:
@@ -312,7 +324,7 @@ def _rows_round(lat, win, cols, rows, z, ch, tol, scale):
     return sw, dead, moved
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _settle(lat, win, cols, rows, z, ch, tol, scale, check_cycle, pinned, effort):
     """Tight bounds of layer ``z`` after a bead is fixed; True when the window is infeasible.
 
@@ -345,7 +357,7 @@ def _settle(lat, win, cols, rows, z, ch, tol, scale, check_cycle, pinned, effort
     return dead
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _layer_system(lat, z, ch, tol):
     """Boxes tightened by layer ``z + 1``'s constraints; ``(dead, closed)`` (no constraints below the last layer)."""
     if crossed(lat.mask, z, ch, tol):
@@ -367,7 +379,7 @@ def layer_constraints(coef, lat, z, ch, tol, cons):
     """
 
 
-@overload(layer_constraints)
+@overload(layer_constraints, inline="always")
 def _ov_layer_constraints(coef, lat, z, ch, tol, cons):
     if coef.ndim == 1:
         def impl(coef, lat, z, ch, tol, cons):
@@ -378,7 +390,7 @@ def _ov_layer_constraints(coef, lat, z, ch, tol, cons):
             if crossed(lat.mask, z, ch, tol):
                 return True, False, 0
             if z + 1 < lat.mask.shape[0]:
-                return False, False, inequalities(lat, z, ch, cons[0], cons[1])
+                return False, False, inequalities(lat, z, ch, cons)
             return False, False, 0
     return impl
 
@@ -433,30 +445,46 @@ def window_kernel(lat, win, start, direction, rng, z0, z1, replay, resume, out, 
         ``(z1, OK)`` when complete; ``(z, DEAD_END)`` when the window system of
         layer ``z`` is infeasible given the layers above (layer ``z`` not written).
     """
+    D, W = lat.mask.shape
+    general = lat.coef.ndim == 3
+    use_rows = win.K >= 2 and not general
+    # the column bounds and rows of the window exist only for K >= 2 (a copy per call)
+    ncol = win.cl0.size if use_rows else 0
+    cols = (win.cl0[:ncol].copy(), win.cu0[:ncol].copy(), np.ones(ncol, dtype=np.bool_),
+            np.empty(7 * W * win.K if use_rows else 0, dtype=np.int64))
+    # the inequalities of per-contact angles (none on the regular lattice)
+    ncon = N_COND * W if general else 0
+    cons = (np.empty((2, ncon), dtype=np.int64), np.empty((3, ncon)), np.empty((3, N_COND)), np.empty((2, 3)))
+    work = (new_chain(W), cols, cons)
+    return _window_core(lat, win, work, start, direction, rng, z0, z1, replay, resume, out, effort)
+
+
+@numba.njit(cache=True, _nrt=False)
+def _window_core(lat, win, work, start, direction, rng, z0, z1, replay, resume, out, effort):
+    """:func:`window_kernel` with its work arrays ``(chain, columns, inequalities)`` given."""
     mask = lat.mask
     D, W = mask.shape
     q1, q2, s1, s2, p, plo, phi = out
-    ch = new_chain(W)
+    ch, cols, cons = work
     general = lat.coef.ndim == 3
     use_rows = win.K >= 2 and not general
-    # the column bounds of the window rows exist only for K >= 2 (a copy per call)
-    ncol = win.cl0.size if use_rows else 0
-    cols = (win.cl0[:ncol].copy(), win.cu0[:ncol].copy(), np.ones(ncol, dtype=np.bool_))
-    rows = np.empty(0, dtype=np.int64)
-    # the inequalities of per-contact angles (none on the regular lattice)
-    ncon = N_COND * W if general else 0
-    cons = (np.empty((2, ncon), dtype=np.int64), np.empty((3, ncon)))
+    incremental = not use_rows and not general
+    rows = cols[3][:0]
     for z in range(z0, z1):
         scale = layer_boxes(lat, z, q1, q2, s1, s2, ch)
         tol = win.rtol * scale
         dead, closed, nc = layer_constraints(lat.coef, lat, z, ch, tol, cons)
         if use_rows and z + 1 < D:
-            rows = _window_rows(lat, win, cols, z, ch)
+            rows = cols[3][:_window_rows(lat, win, cols, z, ch)]
         pinned = -1
         pos = 0
         for kk in range(W + 1):
             if dead:
                 pass
+            elif pinned >= 0 and incremental:
+                # the common case: the bead just fixed, propagated outwards
+                effort[Effort.STEPS] += pin(ch, pinned)
+                dead = crossed(mask, z, ch, tol)
             elif general:
                 dead = consistency(mask, z, ch, cons[0], cons[1], nc, tol, scale, effort)
             else:
@@ -489,10 +517,10 @@ def window_kernel(lat, win, start, direction, rng, z0, z1, replay, resume, out, 
     return z1, OK
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _fix_columns(lat, win, cols, z, out):
     """The columns of layer ``z``, now drawn, fixed at its forces (``K >= 2``)."""
-    cl, cu, free = cols
+    cl, cu = cols[0], cols[1]
     q1, q2, s1, s2 = out[0], out[1], out[2], out[3]
     for i in range(lat.mask.shape[1]):
         if lat.mask[z, i]:
@@ -506,7 +534,7 @@ def _fix_columns(lat, win, cols, z, out):
 # ---------------------------------------------------------------------------
 # K = 2, exact: the one-layer chain plus certificates, LP where none is found
 # ---------------------------------------------------------------------------
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _k2_certificate(e, kpos, order, sub, src, ch, tol, work, nxt):
     """Whether ``p_i = e`` has a completion over two layers, shown by construction.
 
@@ -528,10 +556,12 @@ def _k2_certificate(e, kpos, order, sub, src, ch, tol, work, nxt):
     return False
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _k2_completion(e, frac, kpos, order, sub, src, ch, tol, work, nxt):
     """One completion of :func:`_k2_certificate` (later beads at ``frac`` of their intervals)."""
-    work[:, :] = ch
+    for r in range(ch.shape[0]):
+        for j in range(ch.shape[1]):
+            work[r, j] = ch[r, j]
     for kk in range(kpos, order.size):
         j = order[kk]
         v = e if kk == kpos else work[LO, j] + frac * (work[HI, j] - work[LO, j])
@@ -546,13 +576,13 @@ def _k2_completion(e, frac, kpos, order, sub, src, ch, tol, work, nxt):
         work[S1, j] = x1
         work[S2, j] = x2
     layer_boxes(sub, 1, src[0], src[1], src[2], src[3], nxt)
-    if crossed(sub[0], 1, nxt, tol):
+    if crossed(sub.mask, 1, nxt, tol):
         return False
     dead, closed = differences(sub, 1, nxt, tol)
     if dead or (closed and cycle_dead(nxt, tol)):
         return False
-    relax(nxt, 2 if sub[5] else 1)
-    return not crossed(sub[0], 1, nxt, tol)
+    relax(nxt, 2 if sub.cyclic else 1)
+    return not crossed(sub.mask, 1, nxt, tol)
 
 
 @numba.njit(cache=True)
@@ -582,14 +612,19 @@ def certify_kernel(lat, win, start, direction, rng, z0, z1, resume, shrink, out,
         position ``k`` of layer ``z``; the beads before it are drawn into ``p``).
         ``effort`` (int64[6]): the :class:`~granlp._kernels.window.Effort` fields.
     """
-    mask, ul, ur, lr, ll, cyclic, lid, w, coef = lat
+    W = lat.mask.shape[1]
+    work = (new_chain(W), new_chain(W), new_chain(W), np.empty(W, dtype=np.int64))
+    return _certify_core(lat, win, work, start, direction, rng, z0, z1, resume, shrink, out, effort)
+
+
+@numba.njit(cache=True, _nrt=False)
+def _certify_core(lat, win, work_arrays, start, direction, rng, z0, z1, resume, shrink, out, effort):
+    """:func:`certify_kernel` with its work arrays ``(chain, two work chains, order)`` given."""
+    mask, ul, ur, cyclic = lat.mask, lat.ul, lat.ur, lat.cyclic
     D, W = mask.shape
     q1, q2, s1, s2, p, plo, phi = out
-    ch = new_chain(W)
-    work = new_chain(W)
-    nxt = new_chain(W)
+    ch, work, nxt, order = work_arrays
     src = (work[V1:V1 + 1], work[V2:V2 + 1], work[S1:S1 + 1], work[S2:S2 + 1])
-    order = np.empty(W, dtype=np.int64)
     laps = 2 if cyclic else 1
     for z in range(z0, z1):
         scale = layer_boxes(lat, z, q1, q2, s1, s2, ch)
@@ -606,7 +641,7 @@ def certify_kernel(lat, win, start, direction, rng, z0, z1, resume, shrink, out,
             return z, DEAD_END, 0
         vis = order[:layer_order(mask, z, start, direction, order)]
         # layers z .. z+2 seen alone: the certificates' lattice
-        sub = (mask[z:z + 3], ul[z:z + 3], ur[z:z + 3], lr[z:z + 3], ll[z:z + 3], cyclic, lid, w, coef)
+        sub = Band(mask[z:z + 3], ul[z:z + 3], ur[z:z + 3], cyclic, lat.lid, lat.w, lat.coef, lat.slopes)
         need_cert = z + 2 < D
         for kk in range(vis.size):
             i = vis[kk]

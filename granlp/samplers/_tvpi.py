@@ -59,8 +59,8 @@ def _slacks(pa, pb, up_a, up_b, has_a, has_b, w, vc, scratch, out):
 
     ``up_a, up_b`` are ``(v1, kappa, Sigma)`` and ``(v2, kappa, Sigma)`` of the upper
     beads (their ``q`` at ``p = 0``, its slope, what they received); ``vc`` is the
-    lower bead's row of the per-contact table (columns 0-13:
-    ``Problem.interval_coefficients``); ``scratch`` (2, 3) receives its bounds;
+    lower bead's row of ``Problem.interval_coefficients`` (the per-contact record's
+    ``coef``); ``scratch`` (2, 3) receives its bounds;
     ``out`` receives :data:`N_COND` values: ``v1, v2`` (``q >= 0`` when ``kappa = 0``,
     else +inf) and the 9 differences upper - lower.
     """
@@ -90,18 +90,18 @@ def _slacks(pa, pb, up_a, up_b, has_a, has_b, w, vc, scratch, out):
             n += 1
 
 
-@numba.njit(cache=True)
-def inequalities(lat, z, ch, ci, cf):
+@numba.njit(cache=True, _nrt=False)
+def inequalities(lat, z, ch, cons):
     """The two-variable inequalities layer ``z + 1`` imposes on layer ``z``; their number.
 
-    Constraint ``c`` reads ``cf[0, c] + cf[1, c] p_a + cf[2, c] p_b >= 0`` with
-    ``a, b = ci[0, c], ci[1, c]`` (-1: absent), its coefficients read off
+    ``cons = (ci, cf, f, scratch)``: constraint ``c`` reads ``cf[0, c] + cf[1, c] p_a
+    + cf[2, c] p_b >= 0`` with ``a, b = ci[0, c], ci[1, c]`` (-1: absent), its
+    coefficients read off
     :func:`_slacks` at three points.  Needs ``z + 1 < depth`` and the
     per-contact lattice record; ``ch`` holds layer ``z``'s boxes.
     """
-    mask, ul, ur, lr, ll, cyclic, lid, w, coef = lat
-    f = np.empty((3, N_COND))
-    scratch = np.empty((2, 3))
+    mask, ul, ur, w, coef = lat.mask, lat.ul, lat.ur, lat.w, lat.coef
+    ci, cf, f, scratch = cons
     nc = 0
     for m in range(mask.shape[1]):
         if not mask[z + 1, m]:
@@ -129,7 +129,7 @@ def inequalities(lat, z, ch, ci, cf):
     return nc
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def consistency(mask, z, ch, ci, cf, nc, tol, scale, effort):
     """Laps of bounds propagation over the inequalities until nothing moves; True when infeasible."""
     dead = False
