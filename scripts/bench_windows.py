@@ -6,7 +6,9 @@ shared checker) on 15 x 200 and 15 x 1000 slabs, mu = 0.2, 0.4, 0.6, with
 ``fallback="redraw"`` and ``"certify"`` (both draw with the one-layer window kernel;
 ``certify`` redraws the layer above a dead end with the two-layer certificates).
 Each round runs one child process per tree, in turn (interleaved), and the best
-round of each is kept; the ratio is this tree over the other one.
+round of each is kept; the ratio is this tree over the other one.  Times are the
+process's CPU seconds (``time.process_time``), which the machine's other jobs
+perturb less than wall time.
 
     python scripts/bench_windows.py --other /path/to/checkout [--rounds 5]
 
@@ -40,15 +42,15 @@ def child():
 
     out = {}
     warm = gl.Problem.create(gl.slab(15, 20), 0.3)
-    for fb in ("redraw", "certify"):
-        ExactSampler(warm, fallback=fb).run(2, seed=0)
+    for kw in ({"fallback": "redraw"}, {"fallback": "certify"}, {"method": "certify"}):
+        ExactSampler(warm, **kw).run(2, seed=0)
     for depth, mu, fb in CASES:
         pb = gl.Problem.create(gl.slab(15, depth), mu)
         ex = ExactSampler(pb, fallback=fb)
         n = count(depth, mu, fb)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         ex.run(n, seed=np.random.SeedSequence(2024))
-        out[f"{depth} {mu} {fb}"] = (time.perf_counter() - t0) / n
+        out[f"{depth} {mu} {fb}"] = (time.process_time() - t0) / n
     print(json.dumps(out))
 
 
@@ -75,7 +77,7 @@ def main():
             for k, v in run_tree(tree).items():
                 best[name][k] = min(v, best[name].get(k, float("inf")))
         print(f"round {r + 1}/{args.rounds} done", file=sys.stderr, flush=True)
-    print(f"ExactSampler.run, seconds per network, best of {args.rounds} interleaved rounds")
+    print(f"ExactSampler.run, CPU seconds per network, best of {args.rounds} interleaved rounds")
     head = f"{'slab':>8} {'mu':>4} {'fallback':>8} {'this':>10}"
     print(head + (f" {'other':>10} {'ratio':>6}" if args.other else ""))
     for depth, mu, fb in CASES:

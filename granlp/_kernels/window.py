@@ -26,7 +26,7 @@ A layer's state is one array ``ch`` of shape ``(N_CHAIN, width)`` (:func:`new_ch
 whose rows are named by :data:`LO` ... :data:`S2`.  Effort records are int64 arrays
 indexed by :class:`Effort`.
 
-Speed: the helpers branch around their array reads, so numba's reference counting of
+Speed: these functions branch around their array reads, so numba's reference counting of
 their array arguments would cost more than their work (measured: a relaxation
 round called with the lattice and window records took 4 times its own work).  They
 are therefore inlined (``inline="always"``) into kernel cores compiled without

@@ -87,7 +87,7 @@ class Window(NamedTuple):
 class Band(NamedTuple):
     """Layers ``z .. z+2`` of a regular lattice record, seen alone (the two-layer certificates).
 
-    The fields of :class:`granlp._kernels.Lattice` that the window helpers read:
+    The fields of :class:`granlp._kernels.Lattice` that the window functions read:
     ``mask, ul, ur`` restricted to the three layers, the rest as in the record
     (compact physics: ``coef`` and ``slopes`` do not depend on the layer).
     """
