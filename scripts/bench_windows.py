@@ -1,8 +1,8 @@
 #!/usr/bin/env python
 """Speed of the exact sampler's window kernels, this tree against another checkout.
 
-Times ``ExactSampler(problem, fallback=...).run(n)`` (kernels, fallbacks and the
-shared checker) on 15 x 200 and 15 x 1000 slabs, mu = 0.2, 0.4, 0.6, with
+Times ``ExactSampler(problem, fallback=...).build`` (the window kernels and the
+fallbacks) and ``.run(n)`` (the same and the shared checker) on 15 x 200 and 15 x 1000 slabs, mu = 0.2, 0.4, 0.6, with
 ``fallback="redraw"`` and ``"certify"`` (both draw with the one-layer window kernel;
 ``certify`` redraws the layer above a dead end with the two-layer certificates).
 Each round runs one child process per tree, in turn (interleaved), and the best
@@ -48,9 +48,13 @@ def child():
         pb = gl.Problem.create(gl.slab(15, depth), mu)
         ex = ExactSampler(pb, fallback=fb)
         n = count(depth, mu, fb)
+        seeds = np.random.SeedSequence(2024).spawn(n)
         t0 = time.process_time()
+        for ss in seeds:
+            ex.build(np.random.default_rng(ss))
+        t1 = time.process_time()
         ex.run(n, seed=np.random.SeedSequence(2024))
-        out[f"{depth} {mu} {fb}"] = (time.process_time() - t0) / n
+        out[f"{depth} {mu} {fb}"] = ((t1 - t0) / n, (time.process_time() - t1) / n)
     print(json.dumps(out))
 
 
@@ -75,16 +79,21 @@ def main():
     for r in range(args.rounds):
         for name, tree in (trees if r % 2 == 0 else trees[::-1]):
             for k, v in run_tree(tree).items():
-                best[name][k] = min(v, best[name].get(k, float("inf")))
+                old = best[name].get(k, (float("inf"), float("inf")))
+                best[name][k] = (min(v[0], old[0]), min(v[1], old[1]))
         print(f"round {r + 1}/{args.rounds} done", file=sys.stderr, flush=True)
-    print(f"ExactSampler.run, CPU seconds per network, best of {args.rounds} interleaved rounds")
-    head = f"{'slab':>8} {'mu':>4} {'fallback':>8} {'this':>10}"
-    print(head + (f" {'other':>10} {'ratio':>6}" if args.other else ""))
+    print(f"CPU seconds per network, best of {args.rounds} interleaved rounds: ExactSampler.build "
+          "(kernels and fallbacks) and ExactSampler.run (build and the shared checker)")
+    head = f"{'slab':>8} {'mu':>4} {'fallback':>8} {'build':>9}"
+    head += f" {'other':>9} {'ratio':>6} {'run':>9} {'other':>9} {'ratio':>6}" if args.other else f" {'run':>9}"
+    print(head)
     for depth, mu, fb in CASES:
         k = f"{depth} {mu} {fb}"
-        line = f"{'15x' + str(depth):>8} {mu:4.1f} {fb:>8} {best['this'][k]:10.4f}"
-        if args.other:
-            line += f" {best['other'][k]:10.4f} {best['this'][k] / best['other'][k]:6.2f}"
+        line = f"{'15x' + str(depth):>8} {mu:4.1f} {fb:>8}"
+        for j in range(2):
+            line += f" {best['this'][k][j]:9.4f}"
+            if args.other:
+                line += f" {best['other'][k][j]:9.4f} {best['this'][k][j] / best['other'][k][j]:6.2f}"
         print(line)
 
 
