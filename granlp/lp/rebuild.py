@@ -8,18 +8,24 @@ values with granlp's own equations and passed through the shared checker
 import numba
 import numpy as np
 
-from ..equations import p_interval_k, vertex_base, vertex_split
+from .. import _kernels as K
+from ..equations import vertex_split
 
 __all__ = ["rebuild"]
 
 
 @numba.njit(cache=True)
-def _rebuild_kernel(mask, ul, ur, lid, w, slopes, vcoef, p, fixed, fq1, fq2, fs1, fs2, clamp, q1, q2, s1, s2):
-    """Forward recursion of :meth:`LinearProgram.rebuild` (all physics from granlp.equations).
+def _rebuild_kernel(lat, p, fixed, fx, clamp, out):
+    """Forward recursion of :func:`rebuild` (all physics from granlp.equations, via granlp._kernels).
 
-    ``slopes`` (depth, width, 4) and ``vcoef`` (depth, width, 6) are the problem's
-    per-contact cones and eq. (5) coefficients.
+    ``lat`` is the problem's per-contact lattice record (:func:`granlp._kernels.lattice`),
+    ``p`` (depth, width) the free parameters, ``fixed`` (bool, depth x width) the beads
+    that keep the values ``fx = (q1, q2, s1, s2)``; ``out = (q1, q2, s1, s2)`` receives
+    the network.
     """
+    mask, ul, ur, lr, ll, cyclic, lid, w, coef, slopes = lat
+    fq1, fq2, fs1, fs2 = fx
+    q1, q2, s1, s2 = out
     D, W = mask.shape
     for z in range(D):
         for i in range(W):
@@ -31,37 +37,17 @@ def _rebuild_kernel(mask, ul, ur, lid, w, slopes, vcoef, p, fixed, fq1, fq2, fs1
                 s1[z, i] = fs1[z, i]
                 s2[z, i] = fs2[z, i]
                 continue
-            if z == 0:
-                Q1 = 0.5 * lid[i]
-                Q2 = 0.5 * lid[i]
-                S1 = 0.0
-                S2 = 0.0
-            else:
-                Q1 = 0.0
-                Q2 = 0.0
-                S1 = 0.0
-                S2 = 0.0
-                a = ul[z, i]
-                if a >= 0:
-                    Q1 = q1[z - 1, a]
-                    S1 = s1[z - 1, a]
-                b = ur[z, i]
-                if b >= 0:
-                    Q2 = q2[z - 1, b]
-                    S2 = s2[z - 1, b]
+            Q1, Q2, S1, S2 = K.incoming(ul, ur, lid, q1, q2, s1, s2, z, i)
             S = S1 + S2
-            kap = vcoef[z, i, 1]
-            n1, n2 = vertex_base(Q1, Q2, S1, S2, w, vcoef[z, i, 0], vcoef[z, i, 2], vcoef[z, i, 3],
-                                 vcoef[z, i, 4], vcoef[z, i, 5])
+            n1, n2 = K.bead_base(coef, z, i, Q1, Q2, S1, S2, w)
             pp = p[z, i]
-            if clamp and n1 + kap * pp >= 0.0 and n2 - kap * pp >= 0.0:
-                lo, hi = p_interval_k(n1, n2, kap, S, slopes[z, i, 0], slopes[z, i, 1], slopes[z, i, 2],
-                                      slopes[z, i, 3])
+            m1, m2 = K.bead_shift(coef, z, i, n1, n2, pp)
+            if clamp and m1 >= 0.0 and m2 >= 0.0:
+                lo, hi = K.bead_interval_k(coef, slopes, z, i, n1, n2, S)
                 if lo <= hi:
                     pp = min(max(pp, lo), hi)
             m1, m2 = vertex_split(S, pp)
-            q1[z, i] = n1 + kap * pp
-            q2[z, i] = n2 - kap * pp
+            q1[z, i], q2[z, i] = K.bead_shift(coef, z, i, n1, n2, pp)
             s1[z, i] = m1
             s2[z, i] = m2
 
@@ -97,15 +83,11 @@ def rebuild(problem, formulation, x, fixed, fixed_x, clamp=True):
         The rebuilt point, physical units.
     """
     F = formulation
-    g = problem.geometry
     q1, q2, s1, s2 = F.to_arrays(x)
     fmask = np.zeros(problem.shape, dtype=bool)
     fmask[F.bead_z[fixed], F.bead_i[fixed]] = True
     fx = F.to_arrays(np.asarray(fixed_x, dtype=float).ravel())
     p = s1 - s2
     out = [np.zeros(problem.shape) for _ in range(4)]
-    _rebuild_kernel(g.mask, g.upper_left, g.upper_right, np.asarray(g.lid, dtype=float), float(g.weight),
-                    np.ascontiguousarray(problem.bead_slopes, dtype=float),
-                    np.ascontiguousarray(problem.vertex_coefficients, dtype=float),
-                    p, fmask, *fx, bool(clamp), *out)
+    _rebuild_kernel(K.lattice(problem), np.ascontiguousarray(p), fmask, tuple(fx), bool(clamp), tuple(out))
     return F.to_vector(*out)

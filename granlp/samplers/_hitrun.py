@@ -44,9 +44,10 @@ import numba
 import numpy as np
 from numba.extending import overload
 
-from ..equations import N_VCOEF, vertex_base, vertex_charges, vertex_split
+from .. import _kernels as K
+from ..equations import N_VCOEF, vertex_split
 
-__all__ = ["forward", "min_slack", "hitrun_step", "coordinate_step", "run_chain", "frictionless_kernel",
+__all__ = ["forward", "min_slack", "hitrun_step", "coordinate_step", "run_chain", "chain_kernel", "frictionless_kernel",
            "bead_coefficients", "N_COEF", "HITRUN", "COORDINATE", "MIXED"]
 
 #: Direction kinds of :func:`run_chain`.
@@ -89,46 +90,16 @@ def bead_coefficients(problem, compact=None):
         axis=-1))
 
 
-# -- the three accessors through which the kernels read a bead's physics ----------------
-# Plain-Python stubs; numba picks the implementation from the type of ``coef`` at
-# compile time (``overload``): a 3-d array (per-contact angles) or the regular
-# lattice's 1-d slopes.
-
-
-def _base(coef, z, i, Q1, Q2, S1, S2, w):
-    """``(v1, v2)``: ``q1, q2`` of bead ``(z, i)`` at ``p = 0`` given what it receives (eq. 5)."""
-
-
-def _shift(coef, z, i, v1, v2, x):
-    """``(q1, q2) = (v1 + kappa x, v2 - kappa x)``: the bead's ``q`` at ``p = x``."""
+# -- the bead's physics: eq. (5) through granlp._kernels (K.bead_base, K.bead_shift, whose
+# form numba picks from the type of ``coef``: 3-d per-contact, 1-d regular); the cone
+# slopes through the accessor below (columns 6-9 of the 3-d ``coef``).
 
 
 def _slopes(coef, z, i):
     """``(a1, b1, a2, b2)``: the cone slopes of the bead's lower contacts."""
-
-
-@overload(_base, inline="always")
-def _ov_base(coef, z, i, Q1, Q2, S1, S2, w):
     if coef.ndim == 1:
-        def impl(coef, z, i, Q1, Q2, S1, S2, w):
-            return vertex_charges(Q1, Q2, S1 + S2, w)
-    else:
-        def impl(coef, z, i, Q1, Q2, S1, S2, w):
-            return vertex_base(Q1, Q2, S1, S2, w, coef[z, i, 0], coef[z, i, 2], coef[z, i, 3], coef[z, i, 4],
-                               coef[z, i, 5])
-    return impl
-
-
-@overload(_shift, inline="always")
-def _ov_shift(coef, z, i, v1, v2, x):
-    if coef.ndim == 1:
-        def impl(coef, z, i, v1, v2, x):
-            return v1, v2
-    else:
-        def impl(coef, z, i, v1, v2, x):
-            k = coef[z, i, 1]
-            return v1 + k * x, v2 - k * x
-    return impl
+        return coef[0], coef[1], coef[2], coef[3]
+    return coef[z, i, 6], coef[z, i, 7], coef[z, i, 8], coef[z, i, 9]
 
 
 @overload(_slopes, inline="always")
@@ -160,26 +131,11 @@ def forward(mask, ul, ur, lid, w, coef, p, q1, q2, s1, s2):
                 s1[z, i] = 0.0
                 s2[z, i] = 0.0
                 continue
-            Q1 = 0.0
-            Q2 = 0.0
-            S1 = 0.0
-            S2 = 0.0
-            if z == 0:
-                Q1 = 0.5 * lid[i]
-                Q2 = Q1
-            else:
-                a = ul[z, i]
-                if a >= 0:
-                    Q1 = q1[z - 1, a]
-                    S1 = s1[z - 1, a]
-                b = ur[z, i]
-                if b >= 0:
-                    Q2 = q2[z - 1, b]
-                    S2 = s2[z - 1, b]
-            v1, v2 = _base(coef, z, i, Q1, Q2, S1, S2, w)
+            Q1, Q2, S1, S2 = K.incoming(ul, ur, lid, q1, q2, s1, s2, z, i)
+            v1, v2 = K.bead_base(coef, z, i, Q1, Q2, S1, S2, w)
             x = p[z, i]
             x1, x2 = vertex_split(S1 + S2, x)
-            q1[z, i], q2[z, i] = _shift(coef, z, i, v1, v2, x)
+            q1[z, i], q2[z, i] = K.bead_shift(coef, z, i, v1, v2, x)
             s1[z, i] = x1
             s2[z, i] = x2
 
@@ -205,23 +161,8 @@ def frictionless_kernel(mask, ul, ur, lid, w, coef, cot1, p, q1, q2, s1, s2):
             s2[z, i] = 0.0
             if not mask[z, i]:
                 continue
-            Q1 = 0.0
-            Q2 = 0.0
-            S1 = 0.0
-            S2 = 0.0
-            if z == 0:
-                Q1 = 0.5 * lid[i]
-                Q2 = Q1
-            else:
-                a = ul[z, i]
-                if a >= 0:
-                    Q1 = q1[z - 1, a]
-                    S1 = s1[z - 1, a]
-                b = ur[z, i]
-                if b >= 0:
-                    Q2 = q2[z - 1, b]
-                    S2 = s2[z - 1, b]
-            v1, v2 = _base(coef, z, i, Q1, Q2, S1, S2, w)
+            Q1, Q2, S1, S2 = K.incoming(ul, ur, lid, q1, q2, s1, s2, z, i)
+            v1, v2 = K.bead_base(coef, z, i, Q1, Q2, S1, S2, w)
             k = coef[z, i, 1]
             c = cot1[z, i]
             x = (2.0 * c * v1 - (S1 + S2)) / (1.0 - 2.0 * c * k)
@@ -249,11 +190,15 @@ def _bound(g0, g1, tmin, tmax):
 
 
 @numba.njit(cache=True, inline="always")
-def _bead_bounds(q1, q2, s1, s2, d1, d2, e1, e2, a1, b1, a2, b2, tmin, tmax):
-    # contact law at one bead: a1 q1 <= s1 <= b1 q1, a2 q2 <= s2 <= b2 q2, q >= 0.
+def _bead_bounds(x, dx, cone, tmin, tmax):
+    # contact law at one bead, x = (q1, q2, s1, s2) moving by t dx = t (d1, d2, e1, e2),
+    # cone = (a1, b1, a2, b2): a1 q1 <= s1 <= b1 q1, a2 q2 <= s2 <= b2 q2, q >= 0.
     # A constraint g0 + t g1 >= 0 can shorten the chord [tmin, tmax] only if
     # g0 < |g1| max(-tmin, tmax): one multiply-compare, a rarely taken branch (the
     # responses far down the cone are small), the exact update inside.
+    q1, q2, s1, s2 = x
+    d1, d2, e1, e2 = dx
+    a1, b1, a2, b2 = cone
     m = tmax if tmax > -tmin else -tmin
     g0 = s1 - a1 * q1
     g1 = e1 - a1 * d1
@@ -284,10 +229,11 @@ def _bead_bounds(q1, q2, s1, s2, d1, d2, e1, e2, a1, b1, a2, b2, tmin, tmax):
 
 
 @numba.njit(cache=True, inline="always")
-def _bounds_at(coef, z, i, q1, q2, s1, s2, d1, d2, e1, e2, tmin, tmax):
-    # _bead_bounds with the cone slopes of bead (z, i)
-    a1, b1, a2, b2 = _slopes(coef, z, i)
-    return _bead_bounds(q1[z, i], q2[z, i], s1[z, i], s2[z, i], d1, d2, e1, e2, a1, b1, a2, b2, tmin, tmax)
+def _bounds_at(coef, f, z, i, dx, tmin, tmax):
+    # _bead_bounds at bead (z, i) of the state f = (p, q1, q2, s1, s2)
+    _, q1, q2, s1, s2 = f
+    x = (q1[z, i], q2[z, i], s1[z, i], s2[z, i])
+    return _bead_bounds(x, dx, _slopes(coef, z, i), tmin, tmax)
 
 
 @numba.njit(cache=True)
@@ -315,14 +261,19 @@ def min_slack(mask, coef, q1, q2, s1, s2):
 
 
 @numba.njit(cache=True)
-def hitrun_step(mask, ul, ur, coef, scale, lam, rng, p, q1, q2, s1, s2, dp, d1, d2, e1, e2):
+def hitrun_step(mask, ul, ur, coef, scale, lam, rng, f, d):
     """One full-direction hit-and-run step; returns the chord length ``tmax - tmin``.
+
+    ``f = (p, q1, q2, s1, s2)`` is the state (updated in place), ``d = (dp, d1, d2,
+    e1, e2)`` the work arrays of the direction and its response.
 
     ``dp = scale * N(0, 1) + lam dC`` on every bead (``scale``: the rescaling of the
     coordinates, ``lam``: their shear, see :func:`run_chain`), response
     ``(d1, d2, e1, e2) = (dq1, dq2, ds1, ds2)`` computed (``dq1 = dv1 + kappa dp``)
     and bounded in the same pass, then ``t`` uniform on the chord.
     """
+    p, q1, q2, s1, s2 = f
+    dp, d1, d2, e1, e2 = d
     D, W = mask.shape
     tmin = -math.inf
     tmax = math.inf
@@ -330,29 +281,17 @@ def hitrun_step(mask, ul, ur, coef, scale, lam, rng, p, q1, q2, s1, s2, dp, d1, 
         for i in range(W):
             if not mask[z, i]:
                 continue
-            dQ1 = 0.0
-            dQ2 = 0.0
-            dS1 = 0.0
-            dS2 = 0.0
-            if z > 0:
-                a = ul[z, i]
-                if a >= 0:
-                    dQ1 = d1[z - 1, a]
-                    dS1 = e1[z - 1, a]
-                b = ur[z, i]
-                if b >= 0:
-                    dQ2 = d2[z - 1, b]
-                    dS2 = e2[z - 1, b]
-            v1, v2 = _base(coef, z, i, dQ1, dQ2, dS1, dS2, 0.0)
+            dQ1, dQ2, dS1, dS2 = K.received(ul, ur, d1, d2, e1, e2, z, i)
+            v1, v2 = K.bead_base(coef, z, i, dQ1, dQ2, dS1, dS2, 0.0)
             x = scale[z, i] * rng.standard_normal() + lam * (v1 + v2)
             dp[z, i] = x
             y1, y2 = vertex_split(dS1 + dS2, x)
-            v1, v2 = _shift(coef, z, i, v1, v2, x)
+            v1, v2 = K.bead_shift(coef, z, i, v1, v2, x)
             d1[z, i] = v1
             d2[z, i] = v2
             e1[z, i] = y1
             e2[z, i] = y2
-            tmin, tmax = _bounds_at(coef, z, i, q1, q2, s1, s2, v1, v2, y1, y2, tmin, tmax)
+            tmin, tmax = _bounds_at(coef, f, z, i, (v1, v2, y1, y2), tmin, tmax)
     if not (tmax > tmin) or not math.isfinite(tmax - tmin):
         return 0.0
     t = tmin + (tmax - tmin) * rng.random()
@@ -378,8 +317,11 @@ def _cone_col(i0, c, W, cyclic):
 
 
 @numba.njit(cache=True)
-def coordinate_step(mask, ul, ur, cyclic, coef, lam, z0, i0, rng, p, q1, q2, s1, s2, dp, d1, d2, e1, e2):
+def coordinate_step(mask, ul, ur, cyclic, coef, lam, z0, i0, rng, f, d):
     """Coordinate hit-and-run on bead ``(z0, i0)``; returns the chord length.
+
+    ``f = (p, q1, q2, s1, s2)`` is the state (updated in place), ``d = (dp, d1, d2,
+    e1, e2)`` the work arrays of the response.
 
     ``du = 1`` at that bead: its own ``dp = 1``, ``ds1 = 1/2, ds2 = -1/2``,
     ``dq1 = kappa, dq2 = -kappa`` (0 on the regular lattice); below it
@@ -388,16 +330,18 @@ def coordinate_step(mask, ul, ur, cyclic, coef, lam, z0, i0, rng, p, q1, q2, s1,
     ``(z, i)`` is ``(z+1, i)``, lower-left ``(z+1, i-1)``).  The response arrays must
     be zero on entry; they are zero again on exit.
     """
+    p, q1, q2, s1, s2 = f
+    dp, d1, d2, e1, e2 = d
     D, W = mask.shape
     tmin = -math.inf
     tmax = math.inf
-    k0, k1 = _shift(coef, z0, i0, 0.0, 0.0, 1.0)
+    k0, k1 = K.bead_shift(coef, z0, i0, 0.0, 0.0, 1.0)
     d1[z0, i0] = k0
     d2[z0, i0] = k1
     dp[z0, i0] = 1.0
     e1[z0, i0] = 0.5
     e2[z0, i0] = -0.5
-    tmin, tmax = _bounds_at(coef, z0, i0, q1, q2, s1, s2, k0, k1, 0.5, -0.5, tmin, tmax)
+    tmin, tmax = _bounds_at(coef, f, z0, i0, (k0, k1, 0.5, -0.5), tmin, tmax)
     for z in range(z0 + 1, D):
         j = z - z0
         n = j + 1 if j + 1 < W else W
@@ -407,28 +351,17 @@ def coordinate_step(mask, ul, ur, cyclic, coef, lam, z0, i0, rng, p, q1, q2, s1,
                 break
             if not mask[z, i]:
                 continue
-            dQ1 = 0.0
-            dQ2 = 0.0
-            dS1 = 0.0
-            dS2 = 0.0
-            a = ul[z, i]
-            if a >= 0:
-                dQ1 = d1[z - 1, a]
-                dS1 = e1[z - 1, a]
-            b = ur[z, i]
-            if b >= 0:
-                dQ2 = d2[z - 1, b]
-                dS2 = e2[z - 1, b]
-            v1, v2 = _base(coef, z, i, dQ1, dQ2, dS1, dS2, 0.0)
+            dQ1, dQ2, dS1, dS2 = K.received(ul, ur, d1, d2, e1, e2, z, i)
+            v1, v2 = K.bead_base(coef, z, i, dQ1, dQ2, dS1, dS2, 0.0)
             x = lam * (v1 + v2)
             dp[z, i] = x
             y1, y2 = vertex_split(dS1 + dS2, x)
-            v1, v2 = _shift(coef, z, i, v1, v2, x)
+            v1, v2 = K.bead_shift(coef, z, i, v1, v2, x)
             d1[z, i] = v1
             d2[z, i] = v2
             e1[z, i] = y1
             e2[z, i] = y2
-            tmin, tmax = _bounds_at(coef, z, i, q1, q2, s1, s2, v1, v2, y1, y2, tmin, tmax)
+            tmin, tmax = _bounds_at(coef, f, z, i, (v1, v2, y1, y2), tmin, tmax)
     ok = tmax > tmin and math.isfinite(tmax - tmin)
     t = 0.0
     if ok:
@@ -453,14 +386,17 @@ def coordinate_step(mask, ul, ur, cyclic, coef, lam, z0, i0, rng, p, q1, q2, s1,
     return tmax - tmin if ok else 0.0
 
 
-@numba.njit(cache=True)
 def run_chain(mask, ul, ur, cyclic, lid, w, coef, scale, lam, beads_z, beads_i, kind, rng,
               p, n_burn, n_keep, thin, refresh, out_p):
     """Run one chain from ``p`` (modified in place); store every ``thin``-th ``p`` after burn-in.
 
+    A plain-Python entry point that packs its arguments for :func:`chain_kernel`.
+
     Parameters
     ----------
-    coef : float array ``(depth, width, N_COEF)``
+    mask, ul, ur, cyclic, lid, w
+        The lattice (:class:`granlp._kernels.Lattice`'s fields of those names).
+    coef : float array ``(depth, width, N_COEF)`` or ``(4,)``
         Per-bead coefficients of eq. (5) and cone slopes (:func:`bead_coefficients`).
     scale : float array ``(depth, width)``
         Scale of each bead's component of a full direction (0: bead held fixed).
@@ -474,6 +410,9 @@ def run_chain(mask, ul, ur, cyclic, lid, w, coef, scale, lam, beads_z, beads_i, 
     kind : int
         :data:`HITRUN`, :data:`COORDINATE` or :data:`MIXED` (at each step a full
         direction with probability ``1 / n_beads``, a random coordinate otherwise).
+    rng : numpy.random.Generator
+    p : float array ``(depth, width)``
+        The chain's state, updated in place.
     n_burn, n_keep, thin : int
         Steps discarded first, number of stored states, steps between stored states.
     refresh : int
@@ -486,16 +425,24 @@ def run_chain(mask, ul, ur, cyclic, lid, w, coef, scale, lam, beads_z, beads_i, 
     int
         Number of steps with a zero-length chord (a stuck step; 0 in a healthy run).
     """
+    return chain_kernel((mask, ul, ur, bool(cyclic), lid, float(w)), coef, scale, float(lam), (beads_z, beads_i),
+                        int(kind), rng, p, (int(n_burn), int(n_keep), int(thin), int(refresh)), out_p)
+
+
+@numba.njit(cache=True)
+def chain_kernel(grid, coef, scale, lam, beads, kind, rng, p, counts, out_p):
+    """Compiled engine of :func:`run_chain`.
+
+    ``grid = (mask, ul, ur, cyclic, lid, w)``, ``beads = (beads_z, beads_i)``,
+    ``counts = (n_burn, n_keep, thin, refresh)``; the rest as in :func:`run_chain`.
+    """
+    mask, ul, ur, cyclic, lid, w = grid
+    beads_z, beads_i = beads
+    n_burn, n_keep, thin, refresh = counts
     D, W = mask.shape
-    q1 = np.zeros((D, W))
-    q2 = np.zeros((D, W))
-    s1 = np.zeros((D, W))
-    s2 = np.zeros((D, W))
-    d1 = np.zeros((D, W))
-    d2 = np.zeros((D, W))
-    e1 = np.zeros((D, W))
-    e2 = np.zeros((D, W))
-    dp = np.zeros((D, W))
+    f = (p, np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)))
+    d = (np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)))
+    _, q1, q2, s1, s2 = f
     forward(mask, ul, ur, lid, w, coef, p, q1, q2, s1, s2)
     nb = beads_z.shape[0]
     total = n_burn + n_keep * thin
@@ -504,20 +451,16 @@ def run_chain(mask, ul, ur, cyclic, lid, w, coef, scale, lam, beads_z, beads_i, 
     for step in range(total):
         full = kind == HITRUN or (kind == MIXED and rng.random() * nb < 1.0)
         if full:
-            L = hitrun_step(mask, ul, ur, coef, scale, lam, rng, p, q1, q2, s1, s2, dp, d1, d2, e1, e2)
+            L = hitrun_step(mask, ul, ur, coef, scale, lam, rng, f, d)
             # hitrun_step leaves (d, e) filled: clear them for the coordinate kernel
             if kind == MIXED:
-                dp[:] = 0.0
-                d1[:] = 0.0
-                d2[:] = 0.0
-                e1[:] = 0.0
-                e2[:] = 0.0
+                for a in d:
+                    a[:] = 0.0
         else:
             k = int(rng.random() * nb)
             if k >= nb:
                 k = nb - 1
-            L = coordinate_step(mask, ul, ur, cyclic, coef, lam, beads_z[k], beads_i[k], rng,
-                                p, q1, q2, s1, s2, dp, d1, d2, e1, e2)
+            L = coordinate_step(mask, ul, ur, cyclic, coef, lam, beads_z[k], beads_i[k], rng, f, d)
         if L <= 0.0:
             stuck += 1
         if (step + 1) % refresh == 0:

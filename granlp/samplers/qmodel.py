@@ -27,14 +27,37 @@ Distributions of ``q``
 
 import numbers
 
+import numba
 import numpy as np
 
+from .. import _kernels as K
 from ..errors import InvalidParameterError
-from ..network import cascade
 from ..options import Option
 from .base import IndependentSampler
 
-__all__ = ["QModelSampler", "qmodel_network"]
+__all__ = ["QModelSampler", "qmodel_network", "qmodel_kernel"]
+
+
+@numba.njit(cache=True)
+def qmodel_kernel(lat, fractions, q1, q2):
+    """The q-model's layer recursion: ``C = Q1 + Q2 + w``, ``q1 = q C``, ``q2 = C - q1``.
+
+    ``lat`` is a lattice record (:func:`granlp._kernels.lattice`; no bead physics
+    needed), ``fractions`` (depth, width) the ``q`` of every bead; ``q1, q2``
+    (depth, width, zero on entry) receive the vertical forces (units of the bead
+    weight), left zero off the mask.
+    """
+    mask, ul, ur, lr, ll, cyclic, lid, w, coef, slopes = lat
+    D, W = mask.shape
+    for z in range(D):
+        for i in range(W):
+            if not mask[z, i]:
+                continue
+            Q1, Q2, _, _ = K.incoming(ul, ur, lid, q1, q2, q1, q2, z, i)
+            C = Q1 + Q2 + w
+            a = fractions[z, i] * C
+            q1[z, i] = a
+            q2[z, i] = C - a
 
 
 def qmodel_network(geometry, fractions):
@@ -57,14 +80,10 @@ def qmodel_network(geometry, fractions):
     fr = np.asarray(fractions, dtype=float)
     if fr.shape != (D, W):
         raise ValueError(f"fractions must have shape {(D, W)}, got {fr.shape}")
-    w = geometry.weight
-
-    def split(z, Q1, Q2):
-        C = Q1 + Q2 + w
-        a = fr[z] * C
-        return a, C - a
-
-    return cascade(geometry, split)
+    q1 = np.zeros((D, W))
+    q2 = np.zeros((D, W))
+    qmodel_kernel(K.lattice(geometry), np.ascontiguousarray(fr), q1, q2)
+    return q1, q2
 
 
 class QModelSampler(IndependentSampler):
