@@ -24,21 +24,20 @@ without physics.  Pass the record to a kernel as one argument and unpack it at t
     from granlp import _kernels as K
 
     @numba.njit(cache=True)
-    def my_kernel(lat, p, q1, q2, s1, s2):
+    def clamp_bead(lat, p, f, z, i):
+        # one bead (z, i) of a layer recursion; f = (q1, q2, s1, s2) in place
         mask, ul, ur, lr, ll, cyclic, lid, w, coef, slopes = lat
-        D, W = mask.shape
-        for z in range(D):
-            for i in range(W):
-                if not mask[z, i]:
-                    continue
-                Q1, Q2, S1, S2 = K.incoming(ul, ur, lid, q1, q2, s1, s2, z, i)
-                v1, v2 = K.bead_base(coef, z, i, Q1, Q2, S1, S2, w)
-                lo, hi = K.bead_interval(coef, slopes, z, i, v1, v2, S1 + S2)
-                x = min(max(p[z, i], lo), hi)
-                q1[z, i], q2[z, i] = K.bead_shift(coef, z, i, v1, v2, x)
-                s1[z, i], s2[z, i] = vertex_split(S1 + S2, x)   # granlp.equations
+        q1, q2, s1, s2 = f
+        Q1, Q2, S1, S2 = K.incoming(ul, ur, lid, q1, q2, s1, s2, z, i)
+        v1, v2 = K.bead_base(coef, z, i, Q1, Q2, S1, S2, w)
+        lo, hi = K.bead_interval(coef, slopes, z, i, v1, v2, S1 + S2)
+        x = min(max(p[z, i], lo), hi)
+        q1[z, i], q2[z, i] = K.bead_shift(coef, z, i, v1, v2, x)
+        s1[z, i], s2[z, i] = vertex_split(S1 + S2, x)   # granlp.equations
 
-    my_kernel(K.lattice(problem), p, *out)
+    clamp_bead(K.lattice(problem), p, (q1, q2, s1, s2), z, i)
+
+(the lattice's kernels loop this over ``z`` then ``i``, skipping ``not mask[z, i]``).
 
 Helpers
 -------

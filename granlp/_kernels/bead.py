@@ -55,19 +55,9 @@ def _interval_regular(coef, slopes, z, i, v1, v2, Sigma):
 
 def _interval_contact(coef, slopes, z, i, v1, v2, Sigma):
     # every read first, then the choice (no array read inside a branch)
-    kap = coef[z, i, 1]
-    A1 = coef[z, i, 6]
-    B1 = coef[z, i, 7]
-    A4 = coef[z, i, 8]
-    B4 = coef[z, i, 9]
-    A2 = coef[z, i, 10]
-    B2 = coef[z, i, 11]
-    A3 = coef[z, i, 12]
-    B3 = coef[z, i, 13]
-    a1 = slopes[z, i, 0]
-    b1 = slopes[z, i, 1]
-    a2 = slopes[z, i, 2]
-    b2 = slopes[z, i, 3]
+    kap, A1, B1, A4, B4 = coef[z, i, 1], coef[z, i, 6], coef[z, i, 7], coef[z, i, 8], coef[z, i, 9]
+    A2, B2, A3, B3 = coef[z, i, 10], coef[z, i, 11], coef[z, i, 12], coef[z, i, 13]
+    a1, b1, a2, b2 = slopes[z, i, 0], slopes[z, i, 1], slopes[z, i, 2], slopes[z, i, 3]
     if A1 == A1:  # not NaN: every alpha > 0 (equations.interval_coefficients)
         return p_interval_lin(v1, v2, kap, Sigma, A1, B1, A4, B4, A2, B2, A3, B3)
     return p_interval_k(v1, v2, kap, Sigma, a1, b1, a2, b2)

@@ -231,12 +231,9 @@ def build_kernel(lat, start, direction, rng, schedule, out, effort):
         if draws + fails > max_draws:
             status = _STALLED
             break
-    effort[_DRAWS] = draws
-    effort[_FAILS] = fails
-    effort[_DEEPEST] = deepest
-    effort[_REDRAWN] = redrawn
-    effort[_STATUS] = status
-    effort[_ZDEEP] = zdeep
+    # in the order of the record's indices _DRAWS ... _ZDEEP
+    for k, v in enumerate((draws, fails, deepest, redrawn, status, zdeep)):
+        effort[k] = v
     return rmin
 
 
