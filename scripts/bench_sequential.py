@@ -11,8 +11,10 @@ figures are per core.
 With ``--baseline PATH`` (a checkout of another granlp version), the builder of
 this tree and that of ``PATH`` are timed in the same run instead: each in its own
 worker process (``PYTHONPATH`` set to its tree, compiled before any timing), the
-two called in turn on the same seeds, ``--repeats`` times; the best time of each is
-kept and their ratio printed (> 1: this tree is faster).
+two called in turn on the same seeds, ``--repeats`` times.  Each network's build is
+timed in CPU time of its thread (``time.thread_time``: a shared machine's other jobs
+do not count) and the best of the repeats kept per network; the draws per second
+of each tree and their ratio are printed (> 1: this tree is faster).
 
     python scripts/bench_sequential.py [--networks 20] [--python-networks 1]
     python scripts/bench_sequential.py --baseline /path/to/other/granlp [--repeats 5]
@@ -42,7 +44,7 @@ def _warm(gl):
 
 
 def worker():
-    """Answer ``width depth mu networks`` lines with ``seconds draws`` (one build loop each)."""
+    """Answer ``width depth mu networks`` lines with ``draws t_1 ... t_n`` (CPU seconds per network)."""
     import granlp as gl
 
     _warm(gl)
@@ -53,9 +55,15 @@ def worker():
         key = (int(width), int(depth), float(mu))
         if key not in builders:
             builders[key] = gl.SequentialBuilder(gl.Problem.create(gl.slab(key[0], key[1]), key[2]))
-        seeds = np.random.SeedSequence(2024).spawn(int(n))
-        t, d = timed_build(builders[key], seeds)
-        print(f"{t!r} {d}", flush=True)
+        times = []
+        draws = 0
+        for seed in np.random.SeedSequence(2024).spawn(int(n)):
+            rng = np.random.default_rng(seed)
+            t0 = time.thread_time()
+            *_, effort = builders[key].build(rng)
+            times.append(time.thread_time() - t0)
+            draws += effort["draws"]
+        print(draws, *map(repr, times), flush=True)
 
 
 def _start(path):
@@ -72,26 +80,27 @@ def _start(path):
 def _ask(proc, args, mu):
     proc.stdin.write(f"{args.width} {args.depth} {mu} {args.networks}\n")
     proc.stdin.flush()
-    t, d = proc.stdout.readline().split()
-    return float(t), int(d)
+    d, *t = proc.stdout.readline().split()
+    return np.array(t, dtype=float), int(d)
 
 
 def compare(args):
     here = pathlib.Path(__file__).resolve().parent.parent  # the tree this script belongs to
     workers = [_start(here), _start(args.baseline)]
     print(f"sequential builder, {args.width} x {args.depth} slab, cone schedule (defaults), one core; "
-          f"{args.networks} networks per timing, best of {args.repeats}, interleaved")
+          f"{args.networks} networks, CPU time per network best of {args.repeats} interleaved repeats")
     print(f"  this tree: {workers[0][1]}\n  baseline:  {workers[1][1]}")
     print(f"{'mu':>4} {'draws/bead':>10} {'draws/s':>11} {'baseline draws/s':>17} {'ratio':>6}")
     try:
         for mu in args.mu:
-            best = [0.0, 0.0]
+            tmin = [np.full(args.networks, np.inf), np.full(args.networks, np.inf)]
             draws = [None, None]
             for _ in range(args.repeats):
                 for k, (proc, _) in enumerate(workers):
                     t, d = _ask(proc, args, mu)
-                    best[k] = max(best[k], d / t)
+                    tmin[k] = np.minimum(tmin[k], t)
                     draws[k] = d
+            best = [draws[k] / tmin[k].sum() for k in range(2)]
             if draws[0] != draws[1]:
                 print(f"  note: the two trees made different draws ({draws[0]} against {draws[1]})")
             nb = args.width * args.depth
