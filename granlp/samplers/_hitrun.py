@@ -199,20 +199,32 @@ def _bead_bounds(x, dx, cone, tmin, tmax):
     q1, q2, s1, s2 = x
     d1, d2, e1, e2 = dx
     a1, b1, a2, b2 = cone
-    tmin, tmax = _cut(s1 - a1 * q1, e1 - a1 * d1, tmin, tmax)
-    tmin, tmax = _cut(b1 * q1 - s1, b1 * d1 - e1, tmin, tmax)
-    tmin, tmax = _cut(s2 - a2 * q2, e2 - a2 * d2, tmin, tmax)
-    tmin, tmax = _cut(b2 * q2 - s2, b2 * d2 - e2, tmin, tmax)
-    tmin, tmax = _cut(q1, d1, tmin, tmax)
-    return _cut(q2, d2, tmin, tmax)
-
-
-@numba.njit(cache=True, inline="always")
-def _cut(g0, g1, tmin, tmax):
-    # _bound, tried only when the constraint can reach the chord: g0 < |g1| max(-tmin, tmax)
     m = tmax if tmax > -tmin else -tmin
+    g0 = s1 - a1 * q1
+    g1 = e1 - a1 * d1
     if g0 < abs(g1) * m:
-        return _bound(g0, g1, tmin, tmax)
+        tmin, tmax = _bound(g0, g1, tmin, tmax)
+        m = tmax if tmax > -tmin else -tmin
+    g0 = b1 * q1 - s1
+    g1 = b1 * d1 - e1
+    if g0 < abs(g1) * m:
+        tmin, tmax = _bound(g0, g1, tmin, tmax)
+        m = tmax if tmax > -tmin else -tmin
+    g0 = s2 - a2 * q2
+    g1 = e2 - a2 * d2
+    if g0 < abs(g1) * m:
+        tmin, tmax = _bound(g0, g1, tmin, tmax)
+        m = tmax if tmax > -tmin else -tmin
+    g0 = b2 * q2 - s2
+    g1 = b2 * d2 - e2
+    if g0 < abs(g1) * m:
+        tmin, tmax = _bound(g0, g1, tmin, tmax)
+        m = tmax if tmax > -tmin else -tmin
+    if q1 < abs(d1) * m:
+        tmin, tmax = _bound(q1, d1, tmin, tmax)
+        m = tmax if tmax > -tmin else -tmin
+    if q2 < abs(d2) * m:
+        tmin, tmax = _bound(q2, d2, tmin, tmax)
     return tmin, tmax
 
 
@@ -248,24 +260,6 @@ def min_slack(mask, coef, q1, q2, s1, s2):
     return m
 
 
-@numba.njit(cache=True, inline="always")
-def _respond(ul, ur, coef, lam, f, d, z, i, noisy, noise, tmin, tmax):
-    # response of bead (z, i) to the direction: dp = noise + lam dC (noise only if noisy),
-    # written into d = (dp, d1, d2, e1, e2); returns the chord cut by its contact law
-    dp, d1, d2, e1, e2 = d
-    dQ1, dQ2, dS1, dS2 = K.received(ul, ur, d1, d2, e1, e2, z, i)
-    v1, v2 = K.bead_base(coef, z, i, dQ1, dQ2, dS1, dS2, 0.0)
-    x = noise + lam * (v1 + v2) if noisy else lam * (v1 + v2)
-    dp[z, i] = x
-    y1, y2 = vertex_split(dS1 + dS2, x)
-    v1, v2 = K.bead_shift(coef, z, i, v1, v2, x)
-    d1[z, i] = v1
-    d2[z, i] = v2
-    e1[z, i] = y1
-    e2[z, i] = y2
-    return _bounds_at(coef, f, z, i, (v1, v2, y1, y2), tmin, tmax)
-
-
 @numba.njit(cache=True)
 def hitrun_step(mask, ul, ur, coef, scale, lam, rng, f, d):
     """One full-direction hit-and-run step; returns the chord length ``tmax - tmin``.
@@ -287,8 +281,17 @@ def hitrun_step(mask, ul, ur, coef, scale, lam, rng, f, d):
         for i in range(W):
             if not mask[z, i]:
                 continue
-            noise = scale[z, i] * rng.standard_normal()
-            tmin, tmax = _respond(ul, ur, coef, lam, f, d, z, i, True, noise, tmin, tmax)
+            dQ1, dQ2, dS1, dS2 = K.received(ul, ur, d1, d2, e1, e2, z, i)
+            v1, v2 = K.bead_base(coef, z, i, dQ1, dQ2, dS1, dS2, 0.0)
+            x = scale[z, i] * rng.standard_normal() + lam * (v1 + v2)
+            dp[z, i] = x
+            y1, y2 = vertex_split(dS1 + dS2, x)
+            v1, v2 = K.bead_shift(coef, z, i, v1, v2, x)
+            d1[z, i] = v1
+            d2[z, i] = v2
+            e1[z, i] = y1
+            e2[z, i] = y2
+            tmin, tmax = _bounds_at(coef, f, z, i, (v1, v2, y1, y2), tmin, tmax)
     if not (tmax > tmin) or not math.isfinite(tmax - tmin):
         return 0.0
     t = tmin + (tmax - tmin) * rng.random()
@@ -340,19 +343,33 @@ def coordinate_step(mask, ul, ur, cyclic, coef, lam, z0, i0, rng, f, d):
     e2[z0, i0] = -0.5
     tmin, tmax = _bounds_at(coef, f, z0, i0, (k0, k1, 0.5, -0.5), tmin, tmax)
     for z in range(z0 + 1, D):
-        for c in range(min(z - z0 + 1, W)):
+        j = z - z0
+        n = j + 1 if j + 1 < W else W
+        for c in range(n):
             i = _cone_col(i0, c, W, cyclic)
             if i < 0:
                 break
             if not mask[z, i]:
                 continue
-            tmin, tmax = _respond(ul, ur, coef, lam, f, d, z, i, False, 0.0, tmin, tmax)
+            dQ1, dQ2, dS1, dS2 = K.received(ul, ur, d1, d2, e1, e2, z, i)
+            v1, v2 = K.bead_base(coef, z, i, dQ1, dQ2, dS1, dS2, 0.0)
+            x = lam * (v1 + v2)
+            dp[z, i] = x
+            y1, y2 = vertex_split(dS1 + dS2, x)
+            v1, v2 = K.bead_shift(coef, z, i, v1, v2, x)
+            d1[z, i] = v1
+            d2[z, i] = v2
+            e1[z, i] = y1
+            e2[z, i] = y2
+            tmin, tmax = _bounds_at(coef, f, z, i, (v1, v2, y1, y2), tmin, tmax)
     ok = tmax > tmin and math.isfinite(tmax - tmin)
     t = 0.0
     if ok:
         t = tmin + (tmax - tmin) * rng.random()
     for z in range(z0, D):
-        for c in range(min(z - z0 + 1, W)):
+        j = z - z0
+        n = j + 1 if j + 1 < W else W
+        for c in range(n):
             i = _cone_col(i0, c, W, cyclic)
             if i < 0:
                 break
