@@ -511,9 +511,7 @@ class ChainSampler(Sampler):
             When the diagnostics say the chains have not converged (one readable line,
             :func:`granlp.diagnostics.convergence_verdict`).
         """
-        count = int(count)
-        if count < 1:
-            raise ValueError("count must be >= 1")
+        count = check_int("count", count, 1)
         res = self.run_chains(-(-count // self.chains), seed=seed, progress=progress)
         nets = res.networks()
         nets = nets[:count] if count < len(nets) else nets
