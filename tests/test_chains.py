@@ -179,3 +179,11 @@ def test_adaptive_pilot_is_at_least_the_given_burn_in():
     assert s.tuned["burn_in"] == s.burn_in >= 6000 and s.options()["burn_in"] == 6000
     _quiet(s.run, 8, seed=2)  # a second run tunes afresh from the same floor
     assert s.burn_in == s.tuned["burn_in"] and s.tuned["pilot_sweeps"] * s.problem.n_beads <= max(6000, s.burn_in)
+
+
+def test_default_segments_per_chain():
+    from granlp.ensemble import default_chunk_size
+
+    s = _sampler()  # 2 chains
+    assert default_chunk_size(200, 20, s) == 13  # ceil(100 / 8) stored networks per segment
+    assert default_chunk_size(200, 20) == 2  # independent draws: unchanged

@@ -59,22 +59,27 @@ from .checkpoint import CheckpointError, load_checkpoint, run_signature, save_ch
 __all__ = ["run_ensemble", "EnsembleResult", "default_chunk_size", "load_result", "run_chunk", "run_chain_chunk"]
 
 
-def default_chunk_size(count, groups=20):
-    """Networks per chunk: ``clip(count // (4 groups), 1, 64)`` — a function of
-    ``count`` (and the groups) only, so that the result never depends on the workers.
+def default_chunk_size(count, groups=20, sampler=None):
+    """Networks per chunk, a function of ``count`` (and the groups) only, so that the
+    result never depends on the workers.
 
     Parameters
     ----------
     count : int
         Networks of the run.
     groups : int
-        Jackknife groups.
+        Jackknife groups of the observables.
+    sampler : Sampler, optional
+        For a chain sampler: about 8 segments per chain, ``ceil(ceil(count / chains) / 8)``
+        stored networks each.
 
     Returns
     -------
     int
-        Networks per chunk, 1 to 64.
+        ``clip(count // (4 groups), 1, 64)`` for independent draws.
     """
+    if getattr(sampler, "kind", None) == "chain":
+        return max(1, -(-(-(-int(count) // sampler.chains)) // 8))
     return int(max(1, min(64, int(count) // (4 * int(groups)))))
 
 
@@ -451,7 +456,7 @@ def run_ensemble(sampler, observables, count, seed=None, *, executor=None, worke
         raise ValueError("count must be >= 1")
     templates = _normalise_observables(observables)
     groups = {o.groups for o in templates.values()} or {20}
-    chunk_size = default_chunk_size(count, min(groups)) if chunk_size is None else int(chunk_size)
+    chunk_size = default_chunk_size(count, min(groups), sampler) if chunk_size is None else int(chunk_size)
     if chunk_size < 1:
         raise ValueError("chunk_size must be >= 1")
     state, root = _open(checkpoint, resume, seed)

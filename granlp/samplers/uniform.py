@@ -420,8 +420,8 @@ class UniformSampler(ChainSampler):
 
     OPTIONS = (
         Option("chains", int, 4, "independent chains", unit="chains", low=1),
-        Option("thin", int, None, "steps between stored networks (the fixed schedule of earlier versions: the "
-               "number of beads)", unit="steps", low=1,
+        Option("thin", int, None, "steps between stored networks (one sweep is the number of beads)",
+               unit="steps", low=1,
                none="measured: the autocorrelation time of a pilot run, in whole sweeps"),
         Option("burn_in", int, None, "steps discarded per chain (with the measured thin: the least length of the "
                "pilot run)", unit="steps", low=0, none="the pilot run; with a given --thin, 100 x thin"),
