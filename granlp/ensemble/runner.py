@@ -389,6 +389,20 @@ def _as_executor(executor):
     raise TypeError("executor must be a concurrent.futures.Executor or a dask.distributed.Client")
 
 
+def _chunking(sampler, count, templates, chunk_size):
+    """``count`` and ``chunk_size`` checked; the chunk size by default from the observables' groups."""
+    if not isinstance(sampler, Sampler):
+        raise TypeError("sampler must be a granlp Sampler")
+    count = int(count)
+    if count < 1:
+        raise ValueError("count must be >= 1")
+    groups = {o.groups for o in templates.values()} or {20}
+    chunk_size = default_chunk_size(count, min(groups), sampler) if chunk_size is None else int(chunk_size)
+    if chunk_size < 1:
+        raise ValueError("chunk_size must be >= 1")
+    return count, chunk_size
+
+
 def run_ensemble(sampler, observables, count, seed=None, *, executor=None, workers=None, chunk_size=None,
                  checkpoint=None, checkpoint_every=60.0, resume=False, progress=True, max_in_flight=None,
                  batch=16, _stop_after=None):
@@ -449,16 +463,8 @@ def run_ensemble(sampler, observables, count, seed=None, *, executor=None, worke
     ConvergenceWarning
         Once, at the end, when a chain sampler's chains have not converged.
     """
-    if not isinstance(sampler, Sampler):
-        raise TypeError("sampler must be a granlp Sampler")
-    count = int(count)
-    if count < 1:
-        raise ValueError("count must be >= 1")
     templates = _normalise_observables(observables)
-    groups = {o.groups for o in templates.values()} or {20}
-    chunk_size = default_chunk_size(count, min(groups), sampler) if chunk_size is None else int(chunk_size)
-    if chunk_size < 1:
-        raise ValueError("chunk_size must be >= 1")
+    count, chunk_size = _chunking(sampler, count, templates, chunk_size)
     state, root = _open(checkpoint, resume, seed)
     seed_rec = {"entropy": int(root.entropy), "spawn_key": [int(x) for x in root.spawn_key]}
     signature = run_signature(sampler, templates, count, seed_rec, chunk_size)
