@@ -208,6 +208,35 @@ def _mkstemp(path, directory):
 
 
 @contextlib.contextmanager
+def _replacing(path, named=False):
+    """A unique temporary beside ``path``, renamed over it when the block succeeds.
+
+    Yields the temporary's open descriptor, or (``named=True``) its path with the
+    descriptor closed.  On any exception, SIGINT or SIGTERM the temporary is removed
+    and ``path`` is left as it was; OS errors become one-line :class:`AtomicWriteError`.
+    """
+    path, directory = _target(path)
+    with _signals_as_exceptions():
+        tmp = None
+        try:
+            fd, tmp = _mkstemp(path, directory)
+            if named:
+                os.close(fd)
+                yield tmp
+            else:
+                yield fd
+            _commit(tmp, path, directory)
+            tmp = None
+        except OSError as e:
+            if isinstance(e, AtomicWriteError):
+                raise
+            raise AtomicWriteError(f"{path}: cannot write ({e.strerror or e})", e.errno) from None
+        finally:
+            if tmp is not None:
+                _remove(tmp)
+
+
+@contextlib.contextmanager
 def atomic_write(path, mode="wb", *, encoding="utf-8", newline=None):
     """Open a unique temporary file that replaces ``path`` when the block succeeds.
 
@@ -235,28 +264,15 @@ def atomic_write(path, mode="wb", *, encoding="utf-8", newline=None):
     """
     if mode not in ("wb", "w"):
         raise ValueError(f"mode must be 'wb' or 'w', got {mode!r}")
-    path, directory = _target(path)
-    with _signals_as_exceptions():
-        tmp = None
-        try:
-            fd, tmp = _mkstemp(path, directory)
-            if mode == "wb":
-                fh = os.fdopen(fd, "wb")
-            else:
-                fh = os.fdopen(fd, "w", encoding=encoding, newline=newline)
-            with fh:
-                yield fh
-                fh.flush()
-                os.fsync(fh.fileno())
-            _commit(tmp, path, directory)
-            tmp = None
-        except OSError as e:
-            if isinstance(e, AtomicWriteError):
-                raise
-            raise AtomicWriteError(f"{path}: cannot write ({e.strerror or e})", e.errno) from None
-        finally:
-            if tmp is not None:
-                _remove(tmp)
+    with _replacing(path) as fd:
+        if mode == "wb":
+            fh = os.fdopen(fd, "wb")
+        else:
+            fh = os.fdopen(fd, "w", encoding=encoding, newline=newline)
+        with fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
 
 
 @contextlib.contextmanager
@@ -282,30 +298,16 @@ def atomic_path(path):
     AtomicWriteError
         As :func:`atomic_write`, and when the writer left no file at the temporary path.
     """
-    path, directory = _target(path)
-    with _signals_as_exceptions():
-        tmp = None
+    with _replacing(path, named=True) as tmp:
+        yield tmp
         try:
-            fd, tmp = _mkstemp(path, directory)
-            os.close(fd)
-            yield tmp
-            try:
-                fd = os.open(tmp, os.O_RDONLY)
-            except FileNotFoundError:
-                raise AtomicWriteError(f"{path}: the writer left no file") from None
-            try:
-                os.fsync(fd)
-            finally:
-                os.close(fd)
-            _commit(tmp, path, directory)
-            tmp = None
-        except OSError as e:
-            if isinstance(e, AtomicWriteError):
-                raise
-            raise AtomicWriteError(f"{path}: cannot write ({e.strerror or e})", e.errno) from None
+            fd = os.open(tmp, os.O_RDONLY)
+        except FileNotFoundError:
+            raise AtomicWriteError(f"{os.fspath(path)}: the writer left no file") from None
+        try:
+            os.fsync(fd)
         finally:
-            if tmp is not None:
-                _remove(tmp)
+            os.close(fd)
 
 
 def atomic_write_bytes(path, data):
