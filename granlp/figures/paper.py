@@ -5,6 +5,7 @@ geometries and ensemble sizes (stated in each docstring).
 """
 
 import functools
+import inspect
 import os
 
 import numpy as np
@@ -31,6 +32,37 @@ SIZES = ("quick", "paper")
 def _check_size(size):
     if size not in SIZES:
         raise ValueError(f"size must be one of {SIZES}, got {size!r}")
+
+
+_DOC_FIELDS = {
+    "{parameters}": """Parameters
+    ----------
+    size : {"quick", "paper"}
+        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
+    seed : int
+        Root seed of the figure's ensembles.""",
+    "{returns}": """Returns
+    -------
+    fig : matplotlib.figure.Figure
+    data : dict""",
+}
+
+
+def _paper_figure(fn):
+    """Decorator of the figure functions: the common parts of their docstrings
+    (``{parameters}``, ``{returns}``) filled in, and ``size`` checked before any work."""
+    for field, text in _DOC_FIELDS.items():
+        fn.__doc__ = fn.__doc__.replace(field, text)
+    signature = inspect.signature(fn)
+
+    @functools.wraps(fn)
+    def figure(*args, **kwargs):
+        bound = signature.bind(*args, **kwargs)
+        bound.apply_defaults()
+        _check_size(bound.arguments["size"])
+        return fn(*args, **kwargs)
+
+    return figure
 
 
 #: How figure ensembles run (set with :func:`set_run_options`).
@@ -105,6 +137,7 @@ def ensemble(problem, count, seed, observables, sampler=None, label=None):
     return tuple(res[name] for name in obs)
 
 
+@_paper_figure
 def fig3(size="quick", seed=3, mus=(0.2, 0.4, 0.6)):
     """Fig. 3: grey maps of ``f = C/<C(z)>`` for one 50 x 100 network at three mu.
 
@@ -112,22 +145,13 @@ def fig3(size="quick", seed=3, mus=(0.2, 0.4, 0.6)):
     sizes draw the paper's 50 x 100 slab under a free surface with the faithful
     builder (one network per mu: cheap).
 
-    Returns
-    -------
-    fig : matplotlib.figure.Figure
-    data : dict
-        mu -> ``{"sigma_f", "max_f"}`` of the network drawn (bottom half).
-
-    Parameters
-    ----------
-    size : {"quick", "paper"}
-        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
-    seed : int
-        Root seed of the figure's ensembles.
+    {parameters}
     mus : sequence of float
         Friction coefficients, one panel each.
+
+    {returns}
+        mu -> ``{"sigma_f", "max_f"}`` of the network drawn (bottom half).
     """
-    _check_size(size)
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(mus), figsize=(5 * len(mus), 6), constrained_layout=True)
@@ -161,6 +185,7 @@ def _fig4_runs(size, seed):
     return out
 
 
+@_paper_figure
 def fig4(size="quick", seed=4):
     """Fig. 4: ``P(f)`` on a log scale for mu = 0.2, 0.4, 0.6, bottom half of the slab,
     with the mean field ``4 f exp(-2 f)`` (eq. 9) dashed; inset: small forces,
@@ -168,20 +193,11 @@ def fig4(size="quick", seed=4):
     quick: 300 of 15 x 400.  The tail fit ``exp(-c f^alpha)`` over ``f >= 1.5`` is
     returned with its jackknife error.
 
-    Parameters
-    ----------
-    size : {"quick", "paper"}
-        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
-    seed : int
-        Root seed of the figure's ensembles.
+    {parameters}
 
-    Returns
-    -------
-    fig : matplotlib.figure.Figure
-    data : dict
+    {returns}
         mu -> tail fit (alpha and its error, c, window), sigma_f, normalisation.
     """
-    _check_size(size)
     import matplotlib.pyplot as plt
 
     runs = _fig4_runs(size, seed)
@@ -207,24 +223,16 @@ def fig4(size="quick", seed=4):
     return fig, data
 
 
+@_paper_figure
 def fig7(size="quick", seed=4):
     """Fig. 7: ``<beta>(f)`` for mu = 0.2, 0.4, 0.6, beads with
     ``|Q1 - Q2|/(Q1 + Q2) > 0.1``, the same runs as Fig. 4.
 
-    Parameters
-    ----------
-    size : {"quick", "paper"}
-        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
-    seed : int
-        Root seed of the figure's ensembles.
+    {parameters}
 
-    Returns
-    -------
-    fig : matplotlib.figure.Figure
-    data : dict
+    {returns}
         mu -> ``<beta>`` at f = 1 and 3, over all kept beads, and the kept fraction.
     """
-    _check_size(size)
     import matplotlib.pyplot as plt
 
     runs = _fig4_runs(size, seed)
@@ -241,25 +249,17 @@ def fig7(size="quick", seed=4):
     return fig, data
 
 
+@_paper_figure
 def fig5(size="quick", seed=5):
     """Fig. 5: ``Pi(q~)`` on a 25 x 100 slab at the bottom layer ``z = 100`` (index
     99), mu = 0.2 and 0.4.  Paper: ensemble size not stated, granlp uses 10,000;
     quick: 500.
 
-    Parameters
-    ----------
-    size : {"quick", "paper"}
-        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
-    seed : int
-        Root seed of the figure's ensembles.
+    {parameters}
 
-    Returns
-    -------
-    fig : matplotlib.figure.Figure
-    data : dict
+    {returns}
         mu -> observed support of ``Pi``.
     """
-    _check_size(size)
     import matplotlib.pyplot as plt
 
     n = 10000 if size == "paper" else 500
@@ -274,24 +274,16 @@ def fig5(size="quick", seed=5):
     return fig, data
 
 
+@_paper_figure
 def fig9(size="quick", seed=9):
     """Fig. 9: ``<beta>(f)`` at mu = 0.2 for b = -1.275, 0, +1.275, bottom half of
     15 x 50 slabs.  Paper: 10,000 pilings each; quick: 500.
 
-    Parameters
-    ----------
-    size : {"quick", "paper"}
-        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
-    seed : int
-        Root seed of the figure's ensembles.
+    {parameters}
 
-    Returns
-    -------
-    fig : matplotlib.figure.Figure
-    data : dict
+    {returns}
         b -> ``<beta>`` over all kept beads and at f = 1.
     """
-    _check_size(size)
     import matplotlib.pyplot as plt
 
     n = 10000 if size == "paper" else 500
@@ -314,27 +306,19 @@ def _overload_problem(ratio, width=60, depth=30, mu=0.4):
     return Problem.create(slab(width, depth, lid=1.0, overload=(width // 2, float(ratio)), weight=0.0), mu)
 
 
+@_paper_figure
 def fig10(size="quick", seed=10, ratio=10.0):
     """Fig. 10: (a) charge map of one realization under a localized overload
     ``dC0/C0 = ratio`` without gravity (60 x 30 slab, mu = 0.4); (b) the mean charge
     at depth z = 25.  Paper: ensemble size not stated; granlp uses 5,000 (quick 300).
 
-    Parameters
-    ----------
-    size : {"quick", "paper"}
-        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
-    seed : int
-        Root seed of the figure's ensembles.
+    {parameters}
     ratio : float
         The overload ``dC0/C0``.
 
-    Returns
-    -------
-    fig : matplotlib.figure.Figure
-    data : dict
+    {returns}
         ``kappa`` and its error (per layer).
     """
-    _check_size(size)
     import matplotlib.pyplot as plt
 
     pb = _overload_problem(ratio)
@@ -349,27 +333,19 @@ def fig10(size="quick", seed=10, ratio=10.0):
     return fig, {"kappa": float(R.kappa().value), "kappa_err": float(R.kappa().error)}
 
 
+@_paper_figure
 def fig11(size="quick", seed=11, ratios=(50, 20, 10, 7, 5, 3, 2)):
     """Fig. 11: (a) ``C_max(z)`` for ``dC0/C0`` = 50 ... 2 with its linear fit; (b) the
     loss ``kappa`` against ``dC0/C0`` (mu = 0.4, 60 x 30 slab, w = 0).  Paper: size
     not stated; granlp uses 2,000 networks per ratio (quick 150).
 
-    Parameters
-    ----------
-    size : {"quick", "paper"}
-        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
-    seed : int
-        Root seed of the figure's ensembles.
+    {parameters}
     ratios : sequence of float
         The overloads ``dC0/C0``.
 
-    Returns
-    -------
-    fig : matplotlib.figure.Figure
-    data : dict
+    {returns}
         The ratios, ``kappa`` and its errors.
     """
-    _check_size(size)
     import matplotlib.pyplot as plt
 
     n = 2000 if size == "paper" else 150
@@ -391,25 +367,17 @@ def fig11(size="quick", seed=11, ratios=(50, 20, 10, 7, 5, 3, 2)):
 
 # -- Figs. 12, 13, 14: the heap --------------------------------------------------------
 
+@_paper_figure
 def fig12(size="quick", seed=12, base=101):
     """Fig. 12: the charge on the floor under one heap of base 101, mu = 0.2.
 
-    Parameters
-    ----------
-    size : {"quick", "paper"}
-        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
-    seed : int
-        Root seed of the figure's ensembles.
+    {parameters}
     base : int
         Beads on the floor.
 
-    Returns
-    -------
-    fig : matplotlib.figure.Figure
-    data : dict
+    {returns}
         The largest floor charge (units of the bead weight).
     """
-    _check_size(size)
     import matplotlib.pyplot as plt
 
     nets = SequentialBuilder(Problem.create(heap(base), 0.2)).draw(np.random.SeedSequence(seed))
@@ -436,26 +404,18 @@ def _heap_runs(size, seed, base=101):
     return out
 
 
+@_paper_figure
 def fig13(size="quick", seed=13):
     """Fig. 13: mean charge on the floor of the heap (base 101) at mu = 0.2 for
     b = -1.275, 0, +1.275, and the frictionless heap (unique network).  Paper:
     100,000 pilings; quick: 1,000.  The dip (centre minus shoulders) is measured,
     not assumed.
 
-    Parameters
-    ----------
-    size : {"quick", "paper"}
-        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
-    seed : int
-        Root seed of the figure's ensembles.
+    {parameters}
 
-    Returns
-    -------
-    fig : matplotlib.figure.Figure
-    data : dict
+    {returns}
         (mu, b) -> dip (centre minus shoulders) with its error.
     """
-    _check_size(size)
     import matplotlib.pyplot as plt
 
     runs = _heap_runs(size, seed)
@@ -471,6 +431,7 @@ def fig13(size="quick", seed=13):
     return fig, data
 
 
+@_paper_figure
 def fig14(size="quick", seed=13):
     """Fig. 14: ``sxx/szz`` against ``(sxz/szz)^2`` of the mean stress (eq. 15) in the
     heap for b = -1.275, 0, +1.275 at mu = 0.2 (the Fig. 13 runs), with the fit of
@@ -478,20 +439,11 @@ def fig14(size="quick", seed=13):
     contact (Love-Weber) stress (``contact_K``, ``contact_lambda``; not plotted), whose
     tangential terms have the opposite sign (:func:`granlp.equations.contact_stress`).
 
-    Parameters
-    ----------
-    size : {"quick", "paper"}
-        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
-    seed : int
-        Root seed of the figure's ensembles.
+    {parameters}
 
-    Returns
-    -------
-    fig : matplotlib.figure.Figure
-    data : dict
+    {returns}
         b -> K and lambda of eq. (14), for eq. (15) and the contact stress.
     """
-    _check_size(size)
     import matplotlib.pyplot as plt
 
     runs = _heap_runs(size, seed)
