@@ -28,6 +28,7 @@ import math
 
 import numpy as np
 
+from .._docstrings import fill_doc
 from ..check import verify as _verify
 from ..diagnostics import ConvergenceWarning, convergence_verdict
 from ..network import Networks
@@ -139,8 +140,15 @@ class Sampler:
         self.problem = problem
 
     def options(self):
-        """The sampler's options (JSON-serialisable), stored in the file's ``info``."""
-        return {}
+        """The sampler's options, as stored in a network file's ``info``.
+
+        Returns
+        -------
+        dict
+            Option name -> value (JSON-serialisable), one entry per declared option
+            (:attr:`OPTIONS`), read from the attribute of that name.
+        """
+        return {o.name: getattr(self, o.name) for o in self.OPTIONS}
 
 
     def _verified(self, forces, effort, ss):
@@ -260,6 +268,7 @@ class IndependentSampler(Sampler):
         return nets
 
 
+@fill_doc
 class ChainSampler(Sampler):
     """Markov chains whose stationary law is the sampled measure.
 
@@ -302,14 +311,7 @@ class ChainSampler(Sampler):
     def schedule(self, step, n_keep, pieces=1):
         """Cut the way from chain step ``step`` to ``n_keep`` more stored states into segments.
 
-        Parameters
-        ----------
-        step : int
-            Steps the chain has done.
-        n_keep : int
-            States to store.
-        pieces : int
-            Wanted number of segments.
+        %(schedule_parameters)s
 
         Returns
         -------
@@ -558,6 +560,7 @@ class ChainSampler(Sampler):
         res.warn(stacklevel=3)
 
 
+@fill_doc
 class ChainResult:
     """The stored states of a chain sampler's chains, and their diagnostics.
 
@@ -692,10 +695,7 @@ class ChainResult:
 
         Parameters
         ----------
-        discard : int
-            Stored states dropped at the start of each chain.
-        thin : int
-            Keep every ``thin``-th stored state.
+        %(discard_thin)s
 
         Returns
         -------
@@ -711,10 +711,7 @@ class ChainResult:
 
         Parameters
         ----------
-        discard : int
-            Stored states dropped at the start of each chain.
-        thin : int
-            Keep every ``thin``-th stored state.
+        %(discard_thin)s
 
         Returns
         -------

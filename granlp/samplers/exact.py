@@ -254,18 +254,6 @@ class ExactSampler(IndependentSampler):
                high_open=True, cli=False),
     )
 
-    def options(self):
-        """The sampler's options, as stored in a network file's ``info``.
-
-        Returns
-        -------
-        dict
-            Option name -> value (JSON-serialisable).
-        """
-        return {"method": self.method, "window": self.window, "lp_window": self.lp_window,
-                "fallback": self.fallback, "fallback_window": self.fallback_window,
-                "max_fallbacks": self.max_fallbacks, "max_redraws": self.max_redraws, "max_sweeps": self.max_sweeps, "rtol": self.rtol}
-
     # -- engine ---------------------------------------------------------------
     def _kernel(self, z0, z1, start, direction, rng, arrays, eff, replay=False, resume_k=0,
                 ovr=(-math.inf, math.inf)):

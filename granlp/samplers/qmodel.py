@@ -31,6 +31,7 @@ import numba
 import numpy as np
 
 from .. import _kernels as K
+from .._docstrings import fill_doc
 from ..errors import InvalidParameterError
 from ..options import Option
 from .base import IndependentSampler
@@ -86,6 +87,7 @@ def qmodel_network(geometry, fractions):
     return q1, q2
 
 
+@fill_doc
 class QModelSampler(IndependentSampler):
     """Scalar q-model networks on the problem's lattice (see the module docstring).
 
@@ -134,10 +136,7 @@ class QModelSampler(IndependentSampler):
     def fractions(self, rng):
         """Draw the fractions ``q`` of every grid site, shape ``(depth, width)``.
 
-        Parameters
-        ----------
-        rng : numpy.random.Generator
-            The network's random stream.
+        %(rng_parameters)s
 
         Returns
         -------

@@ -74,6 +74,7 @@ import numba
 import numpy as np
 
 from .. import _kernels as K
+from .._docstrings import fill_doc
 from ..equations import vertex_split
 from ..errors import BuilderStalledError, InvalidParameterError
 from ..options import Option
@@ -237,6 +238,7 @@ def build_kernel(lat, start, direction, rng, schedule, out, effort):
     return rmin
 
 
+@fill_doc
 class SequentialBuilder(IndependentSampler):
     """The paper's random sequential builder (section 3); see the module docstring.
 
@@ -295,19 +297,6 @@ class SequentialBuilder(IndependentSampler):
                flag="--global-counter"),
     )
 
-    def options(self):
-        """The sampler's options, as stored in a network file's ``info``.
-
-        Returns
-        -------
-        dict
-            Option name -> value (JSON-serialisable).
-        """
-        return {
-            "schedule": self.schedule, "k_start": self.k_start, "fails_per_step": self.fails_per_step,
-            "k_max": self.k_max, "max_draws": self.max_draws, "local_reset": self.local_reset,
-        }
-
     def build(self, rng):
         """Run the engine once; returns ``(q1, q2, s1, s2, p, effort)`` without checking.
 
@@ -317,10 +306,7 @@ class SequentialBuilder(IndependentSampler):
             When the draw budget is exhausted (the partial network is attached to
             the error's ``effort`` as ``effort["partial"]``).
 
-        Parameters
-        ----------
-        rng : numpy.random.Generator
-            The network's random stream.
+        %(rng_parameters)s
 
         Returns
         -------

@@ -158,17 +158,6 @@ class VertexSampler(IndependentSampler):
         }
         return lp.formulation.to_arrays(res.x), effort
 
-    def options(self):
-        """The sampler's options, as stored in a network file's ``info``.
-
-        Returns
-        -------
-        dict
-            Option name -> value (JSON-serialisable).
-        """
-        return {"backend": self.backend, "objective": self.objective, "method": self.method,
-                "time_limit": self.time_limit}
-
     OPTIONS = (
         Option("backend", str, "clarabel", "LP backend: clarabel (direct API, interior point purified into the exact "
                "vertex; ~25x faster than HiGHS at 15 x 1000), highs (IPM + crossover) or cvxpy (Clarabel through "
