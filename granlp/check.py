@@ -38,6 +38,7 @@ import numpy as np
 from .equations import contact_margins, equilibrium_residuals, normal_tangential
 from .errors import NetworkViolationError
 from .network import Networks, iter_load
+from .validation import check_real
 
 __all__ = ["CheckReport", "check", "verify", "check_file", "RTOL", "ATOL"]
 
@@ -127,7 +128,8 @@ def check(networks, rtol=RTOL, atol=ATOL, jit=True):
         with :func:`granlp.network.iter_load`, which raises
         :class:`~granlp.NetworkFileError` on an unreadable file).
     rtol, atol : float
-        Tolerances (see the module docstring).
+        Tolerances (see the module docstring): ``0 <= rtol < 1``, ``atol >= 0``
+        (units of the bead weight), both finite.
     jit : bool, optional
         Use the compiled checker (default) or the NumPy reference; both give the
         same report.
@@ -135,8 +137,15 @@ def check(networks, rtol=RTOL, atol=ATOL, jit=True):
     Returns
     -------
     CheckReport
+
+    Raises
+    ------
+    InvalidParameterError
+        A tolerance that is NaN, infinite or out of range (a NaN tolerance would
+        pass every network).
     """
-    rtol, atol = float(rtol), float(atol)
+    rtol = check_real("rtol", rtol, 0.0, 1.0, high_open=True)
+    atol = check_real("atol", atol, 0.0)
     if isinstance(networks, (str, os.PathLike)):
         return _check_path(networks, rtol, atol, jit)
     if not isinstance(networks, Networks):

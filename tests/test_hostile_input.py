@@ -569,3 +569,31 @@ def test_random_damage_check_exits_0_or_1(good_bytes, tmp_path, data):
     assert rc in (0, 1), (rc, out.getvalue(), err.getvalue())
     assert len((out.getvalue() + err.getvalue()).strip().splitlines()) == 1
     assert peak < 32 * 2 ** 20, peak
+
+
+def test_python_api_refuses_what_the_command_line_refuses():
+    """The checks of the command line hold for the Python API too: a NaN tolerance
+    (which would pass every network), a negative worker count, a fractional count,
+    and negative or off-piling bead indices of the LP."""
+    pb = gl.Problem.create(gl.slab(4, 5), 0.4)
+    nets = gl.SequentialBuilder(pb).run(1, seed=1)
+    for kw in ({"rtol": float("nan")}, {"rtol": float("inf")}, {"rtol": 1.0}, {"atol": -1.0},
+               {"atol": float("nan")}):
+        with pytest.raises(gl.InvalidParameterError):
+            gl.check(nets, **kw)
+    assert gl.check(nets, rtol=0.5).ok
+    from granlp.observables import ChargeDistribution
+
+    for kw in ({"workers": -1}, {"workers": 0}, {"workers": 1.5}, {"chunk_size": 2.5}, {"batch": 0},
+               {"max_in_flight": 0}, {"checkpoint_every": float("nan")}):
+        with pytest.raises(gl.InvalidParameterError):
+            gl.run_ensemble(gl.SequentialBuilder(pb), [ChargeDistribution()], 2, seed=1, progress=False, **kw)
+    with pytest.raises(gl.InvalidParameterError, match="count"):
+        gl.run_ensemble(gl.SequentialBuilder(pb), [ChargeDistribution()], 2.7, seed=1, progress=False, workers=1)
+    lp = gl.LinearProgram(pb)
+    for z, i in ((-1, 0), (0, -1), (5, 0), (0, 4)):
+        with pytest.raises(gl.InvalidParameterError):
+            lp.require_charge(z, i, at_least=1.0)
+    with pytest.raises(gl.InvalidParameterError, match="no bead at layer 0, column 0"):
+        gl.LinearProgram(gl.Problem.create(gl.heap(5), 0.4)).require_charge(0, 0, at_least=1.0)
+    assert lp.require_charge(4, 3, at_least=1.0) == 0

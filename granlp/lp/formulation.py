@@ -36,7 +36,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..equations import EQUILIBRIUM_RHS, equilibrium_tables
+from ..errors import InvalidParameterError
 from ..problem import Problem
+from ..validation import check_index
 
 __all__ = [
     "Formulation",
@@ -213,7 +215,20 @@ class Formulation:
         Returns
         -------
         numpy.ndarray, shape (4N,)
+
+        Raises
+        ------
+        InvalidParameterError
+            ``(z, i)`` outside the grid (negative indices are refused, not wrapped),
+            or no bead there (a heap's empty sites).
         """
+        depth, width = self.bead_index.shape
+        z = check_index("z", z, depth, "layer")
+        i = check_index("i", i, width, "column")
+        if self.bead_index[z, i] < 0:
+            cols = np.flatnonzero(self.bead_index[z] >= 0)
+            raise InvalidParameterError(f"no bead at layer {z}, column {i}; layer {z} holds columns "
+                                        f"{cols.min()}..{cols.max()}")
         c = np.zeros(self.n_vars)
         if quantity == "p":
             c[self.col(z, i, 2)] = 1.0
