@@ -47,6 +47,8 @@ import math
 import os
 import time
 import warnings
+from dataclasses import dataclass
+from typing import Optional
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 
 import numpy as np
@@ -54,6 +56,7 @@ import numpy as np
 from ..network import Networks
 from ..diagnostics import ConvergenceWarning, convergence_verdict
 from ..samplers.base import Sampler, progress_bar, seed_sequence
+from ..validation import check_int, check_real
 from .checkpoint import CheckpointError, load_checkpoint, run_signature, save_checkpoint
 
 __all__ = ["run_ensemble", "EnsembleResult", "default_chunk_size", "load_result", "run_chunk", "run_chain_chunk"]
@@ -155,6 +158,7 @@ def run_chunk(sampler, templates, root_entropy, spawn_key, k, start, stop, batch
     return {"chunk": k, "n": n, "states": states, "effort": effort}
 
 
+@dataclass(eq=False, repr=False)
 class EnsembleResult:
     """Observables of a finished (or partial) ensemble.
 
@@ -185,16 +189,15 @@ class EnsembleResult:
         (:meth:`granlp.samplers.ChainSampler.diagnose`); None otherwise.
     """
 
-    def __init__(self, observables, count, requested, seed, chunk_size, signature, effort, elapsed, diagnostics=None):
-        self.diagnostics = diagnostics
-        self.observables = observables
-        self.count = count
-        self.requested = requested
-        self.seed = seed
-        self.chunk_size = chunk_size
-        self.signature = signature
-        self.effort = effort
-        self.elapsed = elapsed
+    observables: dict
+    count: int
+    requested: int
+    seed: dict
+    chunk_size: int
+    signature: dict
+    effort: dict
+    elapsed: float
+    diagnostics: Optional[dict] = None
 
     def __getitem__(self, name):
         return self.observables[name]
@@ -393,13 +396,11 @@ def _chunking(sampler, count, templates, chunk_size):
     """``count`` and ``chunk_size`` checked; the chunk size by default from the observables' groups."""
     if not isinstance(sampler, Sampler):
         raise TypeError("sampler must be a granlp Sampler")
-    count = int(count)
-    if count < 1:
-        raise ValueError("count must be >= 1")
+    count = check_int("count", count, 1)
     groups = {o.groups for o in templates.values()} or {20}
-    chunk_size = default_chunk_size(count, min(groups), sampler) if chunk_size is None else int(chunk_size)
-    if chunk_size < 1:
-        raise ValueError("chunk_size must be >= 1")
+    chunk_size = check_int("chunk_size", chunk_size, 1, allow_none=True)
+    if chunk_size is None:
+        chunk_size = default_chunk_size(count, min(groups), sampler)
     return count, chunk_size
 
 
@@ -425,7 +426,7 @@ def run_ensemble(sampler, observables, count, seed=None, *, executor=None, worke
         Where chunks run.  Default: a local process pool of ``workers`` processes
         (``workers=1``: in this process).  A given executor is not shut down.
     workers : int, optional
-        Size of the default pool (default ``os.cpu_count()``).  Does not change the
+        Size of the default pool, at least 1 (default ``os.cpu_count()``).  Does not change the
         result (module docstring, "Chains", for what it changes for chains).
     chunk_size : int, optional
         Networks per chunk (default :func:`default_chunk_size`, a function of
@@ -441,9 +442,9 @@ def run_ensemble(sampler, observables, count, seed=None, *, executor=None, worke
     progress : bool
         tqdm progress bar (networks; sweeps for chains), shown after 2 s.
     max_in_flight : int, optional
-        Chunks submitted ahead (default ``2 x workers``).
+        Chunks submitted ahead (default ``2 x workers``), at least 1.
     batch : int
-        Networks held in memory at once in a worker.
+        Networks held in memory at once in a worker, at least 1.
     _stop_after : int, optional
         Testing aid: interrupt (``KeyboardInterrupt``) after this many chunks.
 
@@ -457,12 +458,19 @@ def run_ensemble(sampler, observables, count, seed=None, *, executor=None, worke
     ------
     CheckpointError
         When resuming from a checkpoint of another run.
+    InvalidParameterError
+        ``count``, ``chunk_size``, ``workers``, ``max_in_flight``, ``batch`` or
+        ``checkpoint_every`` out of range (one line naming it).
 
     Warns
     -----
     ConvergenceWarning
         Once, at the end, when a chain sampler's chains have not converged.
     """
+    workers = check_int("workers", workers, 1, allow_none=True)
+    max_in_flight = check_int("max_in_flight", max_in_flight, 1, allow_none=True)
+    batch = check_int("batch", batch, 1)
+    checkpoint_every = check_real("checkpoint_every", checkpoint_every, 0.0)
     templates = _normalise_observables(observables)
     count, chunk_size = _chunking(sampler, count, templates, chunk_size)
     state, root = _open(checkpoint, resume, seed)
