@@ -27,7 +27,7 @@ import scipy.sparse as sp
 from ...errors import SolverError
 from . import RawSolution, stale
 
-__all__ = ["ClarabelBackend", "ClarabelSettings", "conic_rows", "row_multipliers", "solve_form"]
+__all__ = ["ClarabelBackend", "ClarabelSettings", "FormSolver", "conic_rows", "row_multipliers", "solve_form"]
 
 _OPTIMAL = ("Solved", "AlmostSolved")
 _INFEASIBLE = ("PrimalInfeasible", "AlmostPrimalInfeasible")
@@ -121,7 +121,37 @@ def row_multipliers(z, m, mapping):
     return y
 
 
-class ClarabelBackend:
+class FormSolver:
+    """Base of the two Clarabel backends: the choice between the dual and the primal
+    form, written once.  A subclass provides ``settings`` (:class:`ClarabelSettings`),
+    ``program``, ``solver_name`` and the two solves ``_solve_dual`` (None when the dual
+    is infeasible or unbounded) and ``_solve_primal``."""
+
+    solver_name = "Clarabel"
+
+    def solve(self, time_limit=None):
+        """Solve the program's current standard form; see :class:`~granlp.lp.backends.Backend`.
+
+        Parameters
+        ----------
+        time_limit : float, optional
+            Seconds for this solve (None: no limit).
+
+        Returns
+        -------
+        RawSolution
+        """
+        sf = self.program.standard_form()
+        if solve_form(self.settings, sf, self.solver_name) == "dual":
+            out = self._solve_dual(sf, time_limit)
+            if out is not None:
+                return out
+            # the dual is unbounded or infeasible: the primal form says why (and certifies)
+            self._seen = None
+        return self._solve_primal(sf, time_limit)
+
+
+class ClarabelBackend(FormSolver):
     """Clarabel's direct Python API.
 
     Parameters
@@ -169,20 +199,6 @@ class ClarabelBackend:
             setattr(s, k, v)
         return s
 
-    def solve(self, time_limit=None):
-        """Solve the program's current standard form; see :class:`~granlp.lp.backends.Backend`.
-
-        Returns
-        -------
-        RawSolution
-        """
-        sf = self.program.standard_form()
-        if solve_form(self.settings, sf, "Clarabel") == "dual":
-            out = self._solve_dual(sf, time_limit)
-            if out is not None:
-                return out
-            self._seen = None  # the dual is infeasible: let the primal form say why
-        return self._solve_primal(sf, time_limit)
 
     def _changed(self, kind, time_limit):
         v = dict(self.program.version)

@@ -10,12 +10,12 @@ import numpy as np
 
 from ...errors import SolverError
 from . import RawSolution, stale
-from .clarabel import ClarabelSettings, solve_form
+from .clarabel import ClarabelSettings, FormSolver
 
 __all__ = ["CvxpyBackend"]
 
 
-class CvxpyBackend:
+class CvxpyBackend(FormSolver):
     """Clarabel through cvxpy.
 
     Parameters
@@ -31,6 +31,7 @@ class CvxpyBackend:
     """
 
     name = "cvxpy"
+    solver_name = "cvxpy"
 
     def __init__(self, program, tol=1e-12, direct_solve_method="qdldl", max_iter=200, form="auto"):
         try:
@@ -106,20 +107,6 @@ class CvxpyBackend:
         self._seen, self._kind = v, kind
         return rebuild
 
-    def solve(self, time_limit=None):
-        """Solve the program's current standard form; see :class:`~granlp.lp.backends.Backend`.
-
-        Returns
-        -------
-        RawSolution
-        """
-        sf = self.program.standard_form()
-        if solve_form(self.settings, sf, "cvxpy") == "dual":
-            out = self._solve_dual(sf, time_limit)
-            if out is not None:
-                return out
-            self._seen = None  # unbounded / infeasible dual: the primal form reports (and certifies)
-        return self._solve_primal(sf, time_limit)
 
     def _solve_dual(self, sf, time_limit):
         cp = self.cp
