@@ -562,6 +562,18 @@ def _read_header(fh):
     return tuple(int(x) for x in shape), bool(fortran), dtype, fh.tell()
 
 
+def _open_error(path, exc, what, error):
+    """The one-line error (of class ``error``) for the OSError ``exc`` met opening the
+    ``what`` at ``path``: missing, a directory, not permitted, or unreadable."""
+    if isinstance(exc, FileNotFoundError):
+        return error(f"{path}: no such file")
+    if isinstance(exc, IsADirectoryError):
+        return error(f"{path}: is a directory, not a {what}")
+    if isinstance(exc, PermissionError):
+        return error(f"{path}: permission denied")
+    return error(f"{path}: cannot read ({exc.strerror or exc})")
+
+
 class _NpzReader:
     """A ``.npz`` file read header first: every member's shape and dtype is known (and
     checked against its zip entry's size) before any data is decompressed."""
@@ -570,12 +582,8 @@ class _NpzReader:
         self.path, self._error = path, error
         try:
             self.zip = zipfile.ZipFile(path)
-        except FileNotFoundError:
-            raise error(f"{path}: no such file") from None
-        except IsADirectoryError:
-            raise error(f"{path}: is a directory, not a {what}") from None
-        except PermissionError:
-            raise error(f"{path}: permission denied") from None
+        except (FileNotFoundError, IsADirectoryError, PermissionError) as e:
+            raise _open_error(path, e, what, error) from None
         except _READ_ERRORS as e:
             raise error(f"{path}: not a .npz {what} (not a readable zip archive: {e})") from None
         try:

@@ -441,18 +441,14 @@ def load_checkpoint(path):
         If the file is missing, a pickle, unreadable, corrupt (a checksum differs),
         or not a granlp ensemble checkpoint (one line saying which).
     """
-    from ..network import MAX_LOAD_BYTES, _NpzReader
+    from ..network import MAX_LOAD_BYTES, _NpzReader, _open_error
 
     path = os.fspath(path)
     try:
         with open(path, "rb") as fh:
             head = fh.read(4)
-    except FileNotFoundError:
-        raise CheckpointError(f"{path}: no such checkpoint or result file") from None
-    except IsADirectoryError:
-        raise CheckpointError(f"{path}: is a directory, not a checkpoint or result file") from None
     except OSError as e:
-        raise CheckpointError(f"{path}: cannot read ({e.strerror or e})") from None
+        raise _open_error(path, e, "checkpoint or result file", CheckpointError) from None
     if head[:1] in _PICKLE_OPCODES:
         raise CheckpointError(f"{path}: a pickle file (an ensemble checkpoint or result of granlp before format {FORMAT}?): "
                               "refused without reading it, since loading a pickle can run code; rerun the ensemble "
