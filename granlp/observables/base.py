@@ -33,6 +33,8 @@ import copy
 
 import numpy as np
 
+from .._docstrings import fill_doc
+
 __all__ = ["Observable", "Estimate", "jackknife", "depth_rows", "DEFAULT_GROUPS"]
 
 #: Default number of jackknife groups.
@@ -149,6 +151,7 @@ def depth_rows(depth, shape_depth):
     return rows
 
 
+@fill_doc
 class Observable:
     """Base class of the accumulating observables.
 
@@ -158,8 +161,7 @@ class Observable:
 
     Parameters
     ----------
-    groups : int
-        Number of jackknife groups (default 20).
+    %(groups)s
 
     Attributes
     ----------
@@ -172,6 +174,10 @@ class Observable:
     #: Short name (used by the command line and in result files).
     name = "observable"
 
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        fill_doc(cls)
+
     def __init__(self, groups=DEFAULT_GROUPS):
         groups = int(groups)
         if groups < 1:
@@ -182,16 +188,26 @@ class Observable:
         self.law = None
         self._next = 0
 
-    # -- to implement ----------------------------------------------------------
+    #: Names of the attributes that must agree for two observables to merge
+    #: (bins, depth range, cuts, ...): what :meth:`config` reports.
+    CONFIG = ()
+
     def config(self):
         """Parameters that must agree for two observables to merge.
 
         Returns
         -------
         dict
-            JSON-serialisable configuration (bins, depth range, ...).
+            Each attribute named in :attr:`CONFIG`, JSON-serialisable (arrays and
+            tuples as lists).
         """
-        return {}
+        out = {}
+        for name in self.CONFIG:
+            v = getattr(self, name)
+            out[name] = v.tolist() if isinstance(v, np.ndarray) else list(v) if isinstance(v, tuple) else v
+        return out
+
+    # -- to implement ----------------------------------------------------------
 
     def _spec(self, geometry):
         """``{name: (shape, dtype)}`` of the per-network contribution arrays."""

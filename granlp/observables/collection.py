@@ -60,27 +60,17 @@ class CollectionProfile(Observable):
         Layers used (default ``"bottom-half"`` as in Figs. 7 and 9).
     cut : float
         Threshold on ``|Q1 - Q2|/(Q1 + Q2)`` (default 0.1).
-    groups : int
+    %(groups)s
     """
 
     name = "beta"
+    CONFIG = ("edges", "depth", "cut")
 
     def __init__(self, edges=None, depth="bottom-half", cut=0.1, groups=DEFAULT_GROUPS):
         super().__init__(groups)
         self.edges = np.asarray(DEFAULT_BETA_EDGES if edges is None else edges, dtype=float)
         self.depth = depth
         self.cut = float(cut)
-
-    def config(self):
-        """Parameters that must agree for two profiles to merge.
-
-        Returns
-        -------
-        dict
-            ``edges``, ``depth``, ``cut``.
-        """
-        return {"edges": self.edges.tolist(), "depth": self.depth if not isinstance(self.depth, tuple) else list(self.depth),
-                "cut": self.cut}
 
     @property
     def centers(self):
@@ -183,12 +173,7 @@ class CollectionProfile(Observable):
             Axes to draw on (default: a new figure); one call per ensemble.
         min_count : int
             Bins with fewer beads are not drawn.
-        **kwargs
-            Passed to :meth:`matplotlib.axes.Axes.errorbar`.
-
-        Returns
-        -------
-        matplotlib.axes.Axes
+        %(errorbar_returns)s
             With a dotted line at ``beta = 1`` (frictionless), drawn once per Axes.
         """
         ax = _axes(ax)

@@ -25,7 +25,7 @@ class ContactStatus(Observable):
         Layers used (default ``"all"``).
     rtol : float
         Relative tolerance of "at the limit" (default 1e-9, in units of ``n``).
-    groups : int
+    %(groups)s
 
     Notes
     -----
@@ -33,21 +33,12 @@ class ContactStatus(Observable):
     """
 
     name = "contacts"
+    CONFIG = ("depth", "rtol")
 
     def __init__(self, depth="all", rtol=1e-9, groups=DEFAULT_GROUPS):
         super().__init__(groups)
         self.depth = depth
         self.rtol = float(rtol)
-
-    def config(self):
-        """Parameters that must agree for two observables to merge.
-
-        Returns
-        -------
-        dict
-            ``depth``, ``rtol``.
-        """
-        return {"depth": self.depth if not isinstance(self.depth, tuple) else list(self.depth), "rtol": self.rtol}
 
     def _spec(self, geometry):
         i8 = np.int64

@@ -18,6 +18,7 @@ units of the bead weight; ``f``, ``q~`` and ``P`` are dimensionless.
 
 import numpy as np
 
+from .._docstrings import fill_doc
 from .base import DEFAULT_GROUPS, Observable, _axes, _reference_line, depth_rows
 from .fits import fit_stretched_tail, resolve_window
 
@@ -34,13 +35,11 @@ __all__ = [
 DEFAULT_F_EDGES = np.linspace(0.0, 10.0, 201)
 
 
+@fill_doc
 def mean_field_pdf(f):
     """q-model mean field of Liu et al. for N = 2, ``P_MF(f) = 4 f exp(-2 f)`` (eq. 9).
 
-    Parameters
-    ----------
-    f : array_like
-        Rescaled charges.
+    %(rescaled_f)s
 
     Returns
     -------
@@ -51,13 +50,11 @@ def mean_field_pdf(f):
     return np.where(f >= 0, 4.0 * f * np.exp(-2.0 * f), 0.0)
 
 
+@fill_doc
 def mean_field_cdf(f):
     """Cumulative of :func:`mean_field_pdf`: ``1 - (1 + 2f) exp(-2f)`` for ``f >= 0``.
 
-    Parameters
-    ----------
-    f : array_like
-        Rescaled charges.
+    %(rescaled_f)s
 
     Returns
     -------
@@ -93,15 +90,14 @@ def _hist_rows(values, edges):
 class _Histogram(Observable):
     """Shared machinery: a per-network histogram of one bead quantity."""
 
+    CONFIG = ("edges", "depth")
+
     def __init__(self, edges, depth, groups):
         super().__init__(groups)
         self.edges = np.asarray(edges, dtype=float)
         if self.edges.ndim != 1 or len(self.edges) < 2 or np.any(np.diff(self.edges) <= 0):
             raise ValueError("edges must be an increasing 1-D array of at least two bin edges")
         self.depth = depth
-
-    def config(self):
-        return {"edges": self.edges.tolist(), "depth": self.depth if not isinstance(self.depth, tuple) else list(self.depth)}
 
     @property
     def centers(self):
@@ -204,8 +200,7 @@ class ChargeDistribution(_Histogram):
     depth : "bottom-half", "all", int or (z_min, z_max)
         Layers used (default ``"bottom-half"``, ``z >= depth // 2``, as the paper's
         Fig. 4); see :func:`granlp.observables.base.depth_rows`.
-    groups : int
-        Jackknife groups.
+    %(groups)s
 
     Notes
     -----
@@ -341,7 +336,7 @@ class RedistributionDistribution(_Histogram):
     depth : "bottom-half", "all", int or (z_min, z_max)
         Layers used (default ``"bottom-half"``; Fig. 5 of the paper is the single
         layer ``z = 100`` of a 25 x 100 piling, ``depth=-1``).
-    groups : int
+    %(groups)s
     """
 
     name = "pi"
@@ -375,16 +370,10 @@ class RedistributionDistribution(_Histogram):
 
         Parameters
         ----------
-        ax : matplotlib.axes.Axes, optional
-            Axes to draw on (default: a new figure).
+        %(ax)s
         flat : bool
             Draw the q-model's ``Pi = 1`` (dashed), once per Axes.
-        **kwargs
-            Passed to :meth:`matplotlib.axes.Axes.errorbar`.
-
-        Returns
-        -------
-        matplotlib.axes.Axes
+        %(errorbar_returns)s
         """
         ax = _axes(ax)
         P, err = self.pdf()
@@ -406,7 +395,7 @@ class ChargeFluctuations(Observable):
 
     Parameters
     ----------
-    groups : int
+    %(groups)s
     """
 
     name = "sigma"
@@ -474,14 +463,8 @@ class ChargeFluctuations(Observable):
 
         Parameters
         ----------
-        ax : matplotlib.axes.Axes, optional
-            Axes to draw on (default: a new figure).
-        **kwargs
-            Passed to :meth:`matplotlib.axes.Axes.errorbar`.
-
-        Returns
-        -------
-        matplotlib.axes.Axes
+        %(ax)s
+        %(errorbar_returns)s
         """
         ax = _axes(ax)
         s, e = self.sigma_f()

@@ -24,7 +24,7 @@ class HeapBaseCharge(Observable):
 
     Parameters
     ----------
-    groups : int
+    %(groups)s
     """
 
     name = "heap"
@@ -56,6 +56,11 @@ class HeapBaseCharge(Observable):
         xc = x[m].mean()
         return np.where(m, x - xc, np.nan)
 
+    def _on_floor(self, moment):
+        """Jackknife estimate of ``moment(mean, mean of squares)`` under each bottom bead, NaN off the heap."""
+        m = self.geometry.mask[-1] if self.geometry is not None else None
+        return self._jackknife(lambda s: np.where(m, moment(s["sum"] / s["_n"], s["sum2"] / s["_n"]), np.nan))
+
     def profile(self):
         """Mean charge ``<C(x)>`` on the floor, shape (width,); NaN off the heap.
 
@@ -64,8 +69,7 @@ class HeapBaseCharge(Observable):
         Estimate
             Shape (width,), units of the bead weight.
         """
-        m = self.geometry.mask[-1] if self.geometry is not None else None
-        return self._jackknife(lambda s: np.where(m, s["sum"] / s["_n"], np.nan))
+        return self._on_floor(lambda mean, mean2: mean)
 
     def fluctuation(self):
         """Standard deviation of the charge under each bottom bead, network to network.
@@ -73,10 +77,9 @@ class HeapBaseCharge(Observable):
         Returns
         -------
         Estimate
-            Shape (width,), units of the bead weight.
+            Shape (width,), units of the bead weight; NaN off the heap.
         """
-        m = self.geometry.mask[-1] if self.geometry is not None else None
-        return self._jackknife(lambda s: np.where(m, np.sqrt(np.maximum(s["sum2"] / s["_n"] - (s["sum"] / s["_n"]) ** 2, 0)), np.nan))
+        return self._on_floor(lambda mean, mean2: np.sqrt(np.maximum(mean2 - mean ** 2, 0)))
 
     def total(self):
         """Mean total charge on the floor (equals the heap's weight plus lid, exactly).
@@ -138,14 +141,8 @@ class HeapBaseCharge(Observable):
 
         Parameters
         ----------
-        ax : matplotlib.axes.Axes, optional
-            Axes to draw on (default: a new figure).
-        **kwargs
-            Passed to the matplotlib plotting call (``label``, ``color``, ...).
-
-        Returns
-        -------
-        matplotlib.axes.Axes
+        %(ax)s
+        %(plot_returns)s
         """
         ax = _axes(ax)
         x = self.x()

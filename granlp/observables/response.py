@@ -28,7 +28,7 @@ class OverloadResponse(Observable):
 
     Parameters
     ----------
-    groups : int
+    %(groups)s
 
     Notes
     -----
@@ -209,16 +209,10 @@ class OverloadResponse(Observable):
         ----------
         z : int
             The layer.
-        ax : matplotlib.axes.Axes, optional
-            Axes to draw on (default: a new figure).
+        %(ax)s
         excess : bool
             Draw the excess over the background instead of the charge.
-        **kwargs
-            Passed to :meth:`matplotlib.axes.Axes.errorbar`.
-
-        Returns
-        -------
-        matplotlib.axes.Axes
+        %(errorbar_returns)s
         """
         ax = _axes(ax)
         est = self.excess() if excess else self.mean_charge()
@@ -234,16 +228,10 @@ class OverloadResponse(Observable):
 
         Parameters
         ----------
-        ax : matplotlib.axes.Axes, optional
-            Axes to draw on (default: a new figure).
+        %(ax)s
         window : (int, int), optional
             Layers of the fit (default :meth:`default_window`).
-        **kwargs
-            Passed to :meth:`matplotlib.axes.Axes.errorbar`.
-
-        Returns
-        -------
-        matplotlib.axes.Axes
+        %(errorbar_returns)s
         """
         ax = _axes(ax)
         c, e = self.c_max()

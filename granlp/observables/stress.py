@@ -23,6 +23,8 @@ Fig. 14, ``sxx/szz = K + lambda (sxz/szz)^2``; with ``terms=("K", "lambda",
 ``lambda' sxx^2/szz``.  That reading is granlp's, not the paper's: quote it as such.
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .base import DEFAULT_GROUPS, Observable, _axes, depth_rows
@@ -32,6 +34,7 @@ __all__ = ["StressField", "ConstitutiveFit"]
 _TERMS = ("K", "lambda", "lambda_prime")
 
 
+@dataclass(eq=False)
 class ConstitutiveFit:
     """Coefficients of the eq. (14) fit, with jackknife errors.
 
@@ -49,11 +52,10 @@ class ConstitutiveFit:
         Description of the region.
     """
 
-    def __init__(self, coef, terms, n_points, region):
-        self.coef = coef
-        self.terms = terms
-        self.n_points = n_points
-        self.region = region
+    coef: dict
+    terms: tuple
+    n_points: int
+    region: str
 
     def __getitem__(self, k):
         return self.coef[k]
@@ -68,7 +70,7 @@ class StressField(Observable):
 
     Parameters
     ----------
-    groups : int
+    %(groups)s
     definition : {"eq15", "contact"}
         ``"eq15"`` (default): eq. (15) as printed, with docs/file-format.md's ``N, T``;
         ``"contact"``: the contact (Love-Weber) stress of the received forces
@@ -77,6 +79,7 @@ class StressField(Observable):
     """
 
     name = "stress"
+    CONFIG = ("definition",)
 
     def __init__(self, groups=DEFAULT_GROUPS, definition="eq15"):
         if definition not in ("eq15", "contact"):
@@ -85,16 +88,6 @@ class StressField(Observable):
             raise InvalidParameterError(f"definition must be 'eq15' or 'contact', got {definition!r}")
         super().__init__(groups)
         self.definition = definition
-
-    def config(self):
-        """Parameters that must agree for two observables to merge.
-
-        Returns
-        -------
-        dict
-            ``definition``.
-        """
-        return {"definition": self.definition}
 
     def _spec(self, geometry):
         s = geometry.mask.shape
@@ -200,8 +193,7 @@ class StressField(Observable):
 
         Parameters
         ----------
-        ax : matplotlib.axes.Axes, optional
-            Axes to draw on (default: a new figure).
+        %(ax)s
         region : str, depth specification or numpy.ndarray of bool
             Beads drawn and fitted (:meth:`region`).
         fit : bool
