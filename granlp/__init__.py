@@ -8,15 +8,9 @@ from ._version import __version__
 from .check import CheckReport, check, verify
 from .diagnostics import ConvergenceWarning
 from .contact import MU_MAX, ContactLaw
-from .errors import (
-    BuilderStalledError,
-    GranlpError,
-    InvalidParameterError,
-    NetworkFileError,
-    NetworkViolationError,
-    ParameterTypeError,
-    SolverError,
-)
+from . import errors as _errors
+from .errors import (BuilderStalledError, GranlpError, InvalidParameterError, NetworkFileError,  # noqa: F401
+                     NetworkViolationError, ParameterTypeError, SolverError)  # (exported by errors.__all__)
 from .geometry import Geometry, heap, slab
 from .network import Networks, load
 from .problem import Problem
@@ -50,12 +44,5 @@ __all__ = [
     "LinearProgram",
     "LPResult",
     "run_ensemble",
-    "GranlpError",
-    "InvalidParameterError",
-    "ParameterTypeError",
-    "NetworkViolationError",
-    "NetworkFileError",
-    "BuilderStalledError",
-    "SolverError",
     "ConvergenceWarning",
-]
+] + _errors.__all__

@@ -1,9 +1,12 @@
 """Docstring entries shared by several functions, written once.
 
 A docstring line that holds only ``%(name)s`` is replaced by the entry ``name`` of
-:data:`ENTRIES`, indented like that line.  The entries are numpydoc text (parameter
-or return descriptions) that several public functions and methods share word for
-word; each is kept here so that a change of meaning is made in one place.
+:data:`ENTRIES`, indented like that line (an entry may itself hold such lines).
+The entries are numpydoc text (parameter or return descriptions) that several
+public functions and methods share word for word; each is kept here so that a
+change of meaning is made in one place.  Samplers and observables are completed
+when their class is created (``__init_subclass__`` of their base classes); other
+functions and classes use the :func:`fill_doc` decorator.
 """
 
 import textwrap
@@ -12,16 +15,54 @@ __all__ = ["ENTRIES", "fill_doc"]
 
 #: Shared numpydoc entries, by name.
 ENTRIES = {
-    "ax_kwargs": """\
+    "ax": """\
 ax : matplotlib.axes.Axes, optional
-    Axes to draw on (default: a new figure).
+    Axes to draw on (default: a new figure).""",
+    "errorbar_returns": """\
 **kwargs
-    Passed to the matplotlib plotting call (``label``, ``color``, ...).""",
-    "axes_return": """\
+    Passed to :meth:`matplotlib.axes.Axes.errorbar`.
+
+%(axes_returns)s""",
+    "plot_returns": """\
+**kwargs
+    Passed to the matplotlib plotting call (``label``, ``color``, ...).
+
+%(axes_returns)s""",
+    "axes_returns": """\
 Returns
 -------
 matplotlib.axes.Axes""",
+    "seed": """\
+seed : int, sequence of int, SeedSequence, Generator or None
+    Root of the random streams (``numpy.random.SeedSequence(seed)``; a Generator
+    gives its own seed sequence); the same seed gives the same result.""",
+    "groups": """\
+groups : int
+    Number of jackknife groups (default 20): network ``k`` of an ensemble goes to
+    group ``k % groups``, and errors are delete-one-group jackknife errors.""",
+    "seed_parameters": """\
+Parameters
+----------
+%(seed)s""",
+    "run_parameters": """\
+Parameters
+----------
+count : int
+    Networks wanted (at least 1).
+%(seed)s
+progress : bool
+    Progress bar (in networks for independent draws, in sweeps for chains), shown
+    once the run has taken ``granlp.samplers.base.PROGRESS_DELAY`` seconds.""",
+    "extend_parameters": """\
+Parameters
+----------
+n_keep : int
+    More stored states per chain.
+progress : bool
+    Progress bar in sweeps.""",
     "discard_thin": """\
+Parameters
+----------
 discard : int
     Stored states dropped at the start of each chain.
 thin : int
@@ -30,11 +71,11 @@ thin : int
 Parameters
 ----------
 step : int
-    Steps the chain has done.
+    Chain steps done so far (burn-in included).
 n_keep : int
-    States to store.
+    Stored states still wanted.
 pieces : int
-    Wanted number of segments.""",
+    About how many segments to cut.""",
     "bead_quantity": """\
 z, i : int
     The bead (layer, column).
@@ -47,6 +88,42 @@ Parameters
 ----------
 f : array_like
     Rescaled charges ``f = C / <C(z)>``.""",
+    "figure_parameters": """\
+Parameters
+----------
+size : {"quick", "paper"}
+    Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
+seed : int
+    Root seed of the figure's ensembles.""",
+    "figure_returns": """\
+Returns
+-------
+fig : matplotlib.figure.Figure
+data : dict""",
+    "bead_quantity": """\
+z, i : int
+    The bead (layer, column).
+quantity : {"p", "charge", "q1", "q2", "s1", "s2"}
+    The bead's quantity.""",
+    "bead_solve": """\
+Parameters
+----------
+%(bead_quantity)s
+**kw
+    Passed to :meth:`solve` (``time_limit``, ...).
+
+Returns
+-------""",
+    "point_tol": """\
+x : numpy.ndarray, shape (4N,)
+    A point of the program's variables (physical units: bead weights).
+tol : float
+    Relative tolerance, in units of the layer's mean charge ``<C(z)>``.""",
+    "draws": """\
+Parameters
+----------
+x : array_like, shape (n_chains, n_draws)
+    The draws of one scalar quantity, one row per chain.""",
     "rng_parameters": """\
 Parameters
 ----------
@@ -61,7 +138,7 @@ def _fill(doc):
         key = line.strip()
         if key.startswith("%(") and key.endswith(")s"):
             indent = line[: len(line) - len(line.lstrip())]
-            lines.append(textwrap.indent(ENTRIES[key[2:-2]], indent))
+            lines.append(textwrap.indent(_fill(ENTRIES[key[2:-2]]), indent))
         else:
             lines.append(line)
     return "\n".join(lines)

@@ -28,6 +28,8 @@ import math
 import numpy as np
 from scipy import special
 
+from ._docstrings import fill_doc
+
 __all__ = ["rhat", "ess", "mcse_mean", "autocorrelation", "split_chains", "rank_normalize", "summarize",
            "chain_verdict", "convergence_verdict", "ConvergenceWarning", "RHAT_MAX"]
 
@@ -53,12 +55,11 @@ def _as_chains(x):
     return x
 
 
+@fill_doc
 def split_chains(x):
     """Split each chain in two halves: ``(m, n) -> (2m, n // 2)`` (the middle draw of an odd ``n`` is dropped).
 
-    Parameters
-    ----------
-    x : array_like, shape (n_chains, n_draws)
+    %(draws)s
 
     Returns
     -------
@@ -130,12 +131,11 @@ def rhat(x, method="rank"):
     return max(bulk, tail)
 
 
+@fill_doc
 def autocorrelation(x):
     """Autocorrelation of each chain at every lag (FFT).
 
-    Parameters
-    ----------
-    x : array_like, shape (n_chains, n_draws)
+    %(draws)s
 
     Returns
     -------
@@ -220,12 +220,11 @@ def ess(x, method="bulk"):
     return _ess_basic(s)
 
 
+@fill_doc
 def mcse_mean(x):
     """Monte Carlo standard error of the mean of ``x``: ``sd / sqrt(ess(x, "mean"))``.
 
-    Parameters
-    ----------
-    x : array_like, shape (n_chains, n_draws)
+    %(draws)s
 
     Returns
     -------

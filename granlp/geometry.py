@@ -279,9 +279,6 @@ class Geometry:
         text = ", ".join(f"{k}={v!r}" for k, v in p.items())
         return f"Geometry({self.kind}: {text}, beads={self.n_beads})"
 
-    def __str__(self):
-        return self.describe()
-
     def describe(self):
         """A readable one-line description.
 
@@ -313,6 +310,8 @@ class Geometry:
         if p.get("disorder"):
             parts.append(f"contact angles 60 ± {float(p['disorder']):g} deg (seed {p.get('disorder_seed')})")
         return ", ".join(parts)
+
+    __str__ = describe
 
 
 def disorder_angles(shape, disorder, seed=None):

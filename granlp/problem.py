@@ -133,9 +133,6 @@ class Problem:
     def __repr__(self):
         return f"Problem({self.geometry!r}, mu={self.law.mu}, bias={self.law.bias})"
 
-    def __str__(self):
-        return self.describe()
-
     def describe(self):
         """A readable one-line description of the piling and contact law.
 
@@ -145,6 +142,8 @@ class Problem:
             For example ``"15 x 1000 slab, free surface, mu = 0.4, b = 0"``.
         """
         return f"{self.geometry.describe()}, mu = {self.law.mu:g}, b = {self.law.bias:g}"
+
+    __str__ = describe
 
     def zeros(self, n=None):
         """Zero arrays of the network's shape, ``(depth, width)`` or ``(n, depth, width)``.

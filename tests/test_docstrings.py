@@ -93,3 +93,46 @@ def test_the_api_is_covered():
     assert "granlp.Networks.stress" in API and "granlp.observables.ChargeDistribution.sigma_f" in API
     assert "granlp.compare.compare" in API and "granlp.LinearProgram.bead_range" in API
     assert len(API) > 200
+
+
+def _doc(path):
+    obj = numpydoc_validate.Validator._load_obj(path)
+    if isinstance(obj, property):
+        obj = obj.fget
+    return inspect.getdoc(obj) or ""
+
+
+def test_shared_entries_are_filled_in():
+    """No public docstring still holds a ``%(name)s`` placeholder of granlp._docstrings."""
+    left = [path for path in API if "%(" in _doc(path)]
+    assert not left, left
+
+
+def test_shared_entries_are_used_and_filled():
+    """Every shared entry appears in some docstring, and a placeholder names an entry."""
+    import pathlib
+
+    from granlp import _docstrings
+
+    root = pathlib.Path(_docstrings.__file__).parent
+    source = "\n".join(p.read_text() for p in root.rglob("*.py"))
+    for name in _docstrings.ENTRIES:
+        assert f"%({name})s" in source, f"entry {name} is never used"
+
+    def f():
+        """Summary.
+
+        %(no_such_entry)s
+        """
+
+    with pytest.raises(KeyError):
+        _docstrings.fill_doc(f)
+
+    def g():
+        """Summary.
+
+        %(seed_parameters)s
+        """
+
+    text = _docstrings.fill_doc(g).__doc__
+    assert "        Parameters\n        ----------\n        seed : int" in text and "%(" not in text

@@ -207,6 +207,7 @@ def problem_from_args(args, law=True, defaults=None):
     Returns
     -------
     Problem
+        The piling the options describe, with their contact law.
 
     Raises
     ------

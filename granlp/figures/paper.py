@@ -10,6 +10,7 @@ import os
 
 import numpy as np
 
+from .._docstrings import fill_doc
 from ..geometry import heap, slab
 from ..observables import (
     ChargeDistribution,
@@ -34,25 +35,10 @@ def _check_size(size):
         raise ValueError(f"size must be one of {SIZES}, got {size!r}")
 
 
-_DOC_FIELDS = {
-    "{parameters}": """Parameters
-    ----------
-    size : {"quick", "paper"}
-        Ensemble sizes: small (seconds) or the paper's (hours; see :func:`set_run_options`).
-    seed : int
-        Root seed of the figure's ensembles.""",
-    "{returns}": """Returns
-    -------
-    fig : matplotlib.figure.Figure
-    data : dict""",
-}
-
-
 def _paper_figure(fn):
-    """Decorator of the figure functions: the common parts of their docstrings
-    (``{parameters}``, ``{returns}``) filled in, and ``size`` checked before any work."""
-    for field, text in _DOC_FIELDS.items():
-        fn.__doc__ = fn.__doc__.replace(field, text)
+    """Decorator of the figure functions: their docstrings completed
+    (:func:`granlp._docstrings.fill_doc`), and ``size`` checked before any work."""
+    fill_doc(fn)
     signature = inspect.signature(fn)
 
     @functools.wraps(fn)
@@ -145,11 +131,11 @@ def fig3(size="quick", seed=3, mus=(0.2, 0.4, 0.6)):
     sizes draw the paper's 50 x 100 slab under a free surface with the faithful
     builder (one network per mu: cheap).
 
-    {parameters}
+    %(figure_parameters)s
     mus : sequence of float
         Friction coefficients, one panel each.
 
-    {returns}
+    %(figure_returns)s
         mu -> ``{"sigma_f", "max_f"}`` of the network drawn (bottom half).
     """
     import matplotlib.pyplot as plt
@@ -193,9 +179,9 @@ def fig4(size="quick", seed=4):
     quick: 300 of 15 x 400.  The tail fit ``exp(-c f^alpha)`` over ``f >= 1.5`` is
     returned with its jackknife error.
 
-    {parameters}
+    %(figure_parameters)s
 
-    {returns}
+    %(figure_returns)s
         mu -> tail fit (alpha and its error, c, window), sigma_f, normalisation.
     """
     import matplotlib.pyplot as plt
@@ -228,9 +214,9 @@ def fig7(size="quick", seed=4):
     """Fig. 7: ``<beta>(f)`` for mu = 0.2, 0.4, 0.6, beads with
     ``|Q1 - Q2|/(Q1 + Q2) > 0.1``, the same runs as Fig. 4.
 
-    {parameters}
+    %(figure_parameters)s
 
-    {returns}
+    %(figure_returns)s
         mu -> ``<beta>`` at f = 1 and 3, over all kept beads, and the kept fraction.
     """
     import matplotlib.pyplot as plt
@@ -255,9 +241,9 @@ def fig5(size="quick", seed=5):
     99), mu = 0.2 and 0.4.  Paper: ensemble size not stated, granlp uses 10,000;
     quick: 500.
 
-    {parameters}
+    %(figure_parameters)s
 
-    {returns}
+    %(figure_returns)s
         mu -> observed support of ``Pi``.
     """
     import matplotlib.pyplot as plt
@@ -279,9 +265,9 @@ def fig9(size="quick", seed=9):
     """Fig. 9: ``<beta>(f)`` at mu = 0.2 for b = -1.275, 0, +1.275, bottom half of
     15 x 50 slabs.  Paper: 10,000 pilings each; quick: 500.
 
-    {parameters}
+    %(figure_parameters)s
 
-    {returns}
+    %(figure_returns)s
         b -> ``<beta>`` over all kept beads and at f = 1.
     """
     import matplotlib.pyplot as plt
@@ -312,11 +298,11 @@ def fig10(size="quick", seed=10, ratio=10.0):
     ``dC0/C0 = ratio`` without gravity (60 x 30 slab, mu = 0.4); (b) the mean charge
     at depth z = 25.  Paper: ensemble size not stated; granlp uses 5,000 (quick 300).
 
-    {parameters}
+    %(figure_parameters)s
     ratio : float
         The overload ``dC0/C0``.
 
-    {returns}
+    %(figure_returns)s
         ``kappa`` and its error (per layer).
     """
     import matplotlib.pyplot as plt
@@ -339,11 +325,11 @@ def fig11(size="quick", seed=11, ratios=(50, 20, 10, 7, 5, 3, 2)):
     loss ``kappa`` against ``dC0/C0`` (mu = 0.4, 60 x 30 slab, w = 0).  Paper: size
     not stated; granlp uses 2,000 networks per ratio (quick 150).
 
-    {parameters}
+    %(figure_parameters)s
     ratios : sequence of float
         The overloads ``dC0/C0``.
 
-    {returns}
+    %(figure_returns)s
         The ratios, ``kappa`` and its errors.
     """
     import matplotlib.pyplot as plt
@@ -371,11 +357,11 @@ def fig11(size="quick", seed=11, ratios=(50, 20, 10, 7, 5, 3, 2)):
 def fig12(size="quick", seed=12, base=101):
     """Fig. 12: the charge on the floor under one heap of base 101, mu = 0.2.
 
-    {parameters}
+    %(figure_parameters)s
     base : int
         Beads on the floor.
 
-    {returns}
+    %(figure_returns)s
         The largest floor charge (units of the bead weight).
     """
     import matplotlib.pyplot as plt
@@ -411,9 +397,9 @@ def fig13(size="quick", seed=13):
     100,000 pilings; quick: 1,000.  The dip (centre minus shoulders) is measured,
     not assumed.
 
-    {parameters}
+    %(figure_parameters)s
 
-    {returns}
+    %(figure_returns)s
         (mu, b) -> dip (centre minus shoulders) with its error.
     """
     import matplotlib.pyplot as plt
@@ -439,9 +425,9 @@ def fig14(size="quick", seed=13):
     contact (Love-Weber) stress (``contact_K``, ``contact_lambda``; not plotted), whose
     tangential terms have the opposite sign (:func:`granlp.equations.contact_stress`).
 
-    {parameters}
+    %(figure_parameters)s
 
-    {returns}
+    %(figure_returns)s
         b -> K and lambda of eq. (14), for eq. (15) and the contact stress.
     """
     import matplotlib.pyplot as plt

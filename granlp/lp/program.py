@@ -12,6 +12,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
+from .._docstrings import fill_doc
 from ..errors import GranlpError, InvalidParameterError, SolverError
 from .backends import BACKENDS, make_backend
 from .formulation import VAR_NAMES, Formulation, edge_matrix, edge_weights
@@ -36,6 +37,7 @@ class InfeasibleProblemError(GranlpError):
         self.certificate = None if result is None else result.certificate
 
 
+@fill_doc
 class LinearProgram:
     """The network polytope of a problem as an LP that can be re-solved cheaply.
 
@@ -299,10 +301,7 @@ class LinearProgram:
 
         Parameters
         ----------
-        z, i : int
-            The bead (layer, column).
-        quantity : {"p", "charge", "q1", "q2", "s1", "s2"}
-            The bead's quantity.
+        %(bead_quantity)s
         sense : {"min", "max"}
             Minimise or maximise.
         """
@@ -471,17 +470,7 @@ class LinearProgram:
         Two solves that differ only in the objective (HiGHS keeps its model and
         basis between them).  Returns the two :class:`LPResult`.
 
-        Parameters
-        ----------
-        z, i : int
-            The bead (layer, column).
-        quantity : {"p", "charge", "q1", "q2", "s1", "s2"}
-            The bead's quantity.
-        **kw
-            Passed to :meth:`solve` (``time_limit``, ...).
-
-        Returns
-        -------
+        %(bead_solve)s
         lo, hi : LPResult
             The minimising and the maximising solve.
         """
@@ -499,17 +488,7 @@ class LinearProgram:
         InfeasibleProblemError
             When no network satisfies the program (with the verified certificate).
 
-        Parameters
-        ----------
-        z, i : int
-            The bead (layer, column).
-        quantity : {"p", "charge", "q1", "q2", "s1", "s2"}
-            The bead's quantity.
-        **kw
-            Passed to :meth:`solve` (``time_limit``, ...).
-
-        Returns
-        -------
+        %(bead_solve)s
         (float, float)
             Minimum and maximum, units of the bead weight.
         """
@@ -543,18 +522,15 @@ class LinearProgram:
     def count_active(self, x, tol):
         """Active contact constraints and open contacts at ``x`` (relative ``tol`` of ``<C(z)>``).
 
+        Parameters
+        ----------
+        %(point_tol)s
+
         Returns
         -------
         n_active, n_open : int
             Coulomb-edge rows at their limit (``u_e = 0``; an open contact counts its
             two edges) and contacts with ``q = 0``.
-
-        Parameters
-        ----------
-        x : numpy.ndarray, shape (4N,)
-            A point (physical units).
-        tol : float
-            Relative tolerance.
         """
         F = self.formulation
         X = x.reshape(-1, 4)
@@ -572,10 +548,7 @@ class LinearProgram:
 
         Parameters
         ----------
-        x : numpy.ndarray, shape (4N,)
-            A point (physical units).
-        tol : float
-            Relative tolerance.
+        %(point_tol)s
 
         Returns
         -------

@@ -108,6 +108,7 @@ def _fresh(root):
     return np.random.SeedSequence(root.entropy, spawn_key=root.spawn_key)
 
 
+@fill_doc
 class Sampler:
     """Base of both kinds of sampler (:class:`IndependentSampler`, :class:`ChainSampler`).
 
@@ -131,6 +132,7 @@ class Sampler:
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
+        fill_doc(cls)
         if cls.OPTIONS and "__init__" in cls.__dict__:
             cls.__init__ = validated_init(cls.__dict__["__init__"], cls.OPTIONS)
 
@@ -161,12 +163,7 @@ class Sampler:
     def run(self, count, seed=None, progress=False):
         """``count`` verified networks as one :class:`Networks` (implemented by each kind).
 
-        Parameters
-        ----------
-        count : int
-        seed : int, sequence of int, SeedSequence, Generator or None
-        progress : bool
-            Progress bar, shown once the run has taken :data:`PROGRESS_DELAY` seconds.
+        %(run_parameters)s
 
         Returns
         -------
@@ -199,9 +196,7 @@ class IndependentSampler(Sampler):
     def draw(self, seed=None):
         """Draw and verify a single network.
 
-        Parameters
-        ----------
-        seed : int, sequence of int, SeedSequence, Generator or None
+        %(seed_parameters)s
 
         Returns
         -------
@@ -222,7 +217,7 @@ class IndependentSampler(Sampler):
         Parameters
         ----------
         count : int
-        seed : int, sequence of int, SeedSequence, Generator or None
+        %(seed)s
         start : int
             Index of the first network in the stream.
         progress : bool
@@ -249,12 +244,7 @@ class IndependentSampler(Sampler):
     def run(self, count, seed=None, progress=False):
         """All of :meth:`sample` collected into one :class:`Networks`; ``seed`` recorded.
 
-        Parameters
-        ----------
-        count : int
-        seed : int, sequence of int, SeedSequence, Generator or None
-        progress : bool
-            Progress bar in networks, shown after :data:`PROGRESS_DELAY` seconds.
+        %(run_parameters)s
 
         Returns
         -------
@@ -268,7 +258,6 @@ class IndependentSampler(Sampler):
         return nets
 
 
-@fill_doc
 class ChainSampler(Sampler):
     """Markov chains whose stationary law is the sampled measure.
 
@@ -358,10 +347,12 @@ class ChainSampler(Sampler):
         Parameters
         ----------
         nets : Networks
+            Networks of this sampler's problem.
 
         Returns
         -------
-        dict of str -> numpy.ndarray, shape (len(nets),)
+        traces : dict of str -> numpy.ndarray
+            One value per network (shape ``(len(nets),)``) for each diagnosed quantity.
         """
         raise NotImplementedError
 
@@ -387,9 +378,7 @@ class ChainSampler(Sampler):
     def chain_seeds(self, seed=None):
         """The SeedSequence of each chain: child ``c`` of ``SeedSequence(seed)``.
 
-        Parameters
-        ----------
-        seed : int, sequence of int, SeedSequence, Generator or None
+        %(seed_parameters)s
 
         Returns
         -------
@@ -475,7 +464,7 @@ class ChainSampler(Sampler):
         ----------
         n_per_chain : int
             Stored states per chain (after ``burn_in`` steps, one every ``thin`` steps).
-        seed : int, sequence of int, SeedSequence, Generator or None
+        %(seed)s
         progress : bool
             Progress bar in sweeps of the chains (burn-in and sampling), shown after
             :data:`PROGRESS_DELAY` seconds.
@@ -495,12 +484,7 @@ class ChainSampler(Sampler):
         Each chain stores ``ceil(count / chains)`` networks; the diagnostics of all of
         them are in ``self.diagnostics`` and the networks' ``info["diagnostics"]``.
 
-        Parameters
-        ----------
-        count : int
-        seed : int, sequence of int, SeedSequence, Generator or None
-        progress : bool
-            Progress bar in sweeps, shown after :data:`PROGRESS_DELAY` seconds.
+        %(run_parameters)s
 
         Returns
         -------
@@ -529,12 +513,7 @@ class ChainSampler(Sampler):
         set (and a :class:`ConvergenceWarning` issued) when the generator is
         exhausted.
 
-        Parameters
-        ----------
-        count : int
-        seed : int, sequence of int, SeedSequence, Generator or None
-        progress : bool
-            Progress bar in sweeps, shown after :data:`PROGRESS_DELAY` seconds.
+        %(run_parameters)s
 
         Yields
         ------
@@ -624,12 +603,7 @@ class ChainResult:
     def iter_extend(self, n_keep, progress=False):
         """Continue every chain by ``n_keep`` stored states, yielding the networks of each segment.
 
-        Parameters
-        ----------
-        n_keep : int
-            More stored states per chain.
-        progress : bool
-            Progress bar in sweeps.
+        %(extend_parameters)s
 
         Yields
         ------
@@ -675,12 +649,7 @@ class ChainResult:
     def extend(self, n_keep, progress=False):
         """Continue every chain by ``n_keep`` stored states; returns ``self``.
 
-        Parameters
-        ----------
-        n_keep : int
-            More stored states per chain.
-        progress : bool
-            Progress bar in sweeps.
+        %(extend_parameters)s
 
         Returns
         -------
@@ -693,8 +662,6 @@ class ChainResult:
     def traces(self, discard=0, thin=1):
         """Diagnosed quantities of the stored states.
 
-        Parameters
-        ----------
         %(discard_thin)s
 
         Returns
@@ -709,8 +676,6 @@ class ChainResult:
     def networks(self, discard=0, thin=1):
         """The stored states as verified networks, chain by chain.
 
-        Parameters
-        ----------
         %(discard_thin)s
 
         Returns

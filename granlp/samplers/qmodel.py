@@ -31,7 +31,6 @@ import numba
 import numpy as np
 
 from .. import _kernels as K
-from .._docstrings import fill_doc
 from ..errors import InvalidParameterError
 from ..options import Option
 from .base import IndependentSampler
@@ -87,7 +86,6 @@ def qmodel_network(geometry, fractions):
     return q1, q2
 
 
-@fill_doc
 class QModelSampler(IndependentSampler):
     """Scalar q-model networks on the problem's lattice (see the module docstring).
 

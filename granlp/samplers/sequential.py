@@ -74,7 +74,6 @@ import numba
 import numpy as np
 
 from .. import _kernels as K
-from .._docstrings import fill_doc
 from ..equations import vertex_split
 from ..errors import BuilderStalledError, InvalidParameterError
 from ..options import Option
@@ -238,7 +237,6 @@ def build_kernel(lat, start, direction, rng, schedule, out, effort):
     return rmin
 
 
-@fill_doc
 class SequentialBuilder(IndependentSampler):
     """The paper's random sequential builder (section 3); see the module docstring.
 
