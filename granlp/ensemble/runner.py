@@ -392,6 +392,13 @@ def _as_executor(executor):
     raise TypeError("executor must be a concurrent.futures.Executor or a dask.distributed.Client")
 
 
+def _run_options(workers, max_in_flight, batch, checkpoint_every):
+    """The pool and checkpoint options of :func:`run_ensemble`, checked."""
+    return (check_int("workers", workers, 1, allow_none=True),
+            check_int("max_in_flight", max_in_flight, 1, allow_none=True),
+            check_int("batch", batch, 1), check_real("checkpoint_every", checkpoint_every, 0.0))
+
+
 def _chunking(sampler, count, templates, chunk_size):
     """``count`` and ``chunk_size`` checked; the chunk size by default from the observables' groups."""
     if not isinstance(sampler, Sampler):
@@ -467,10 +474,7 @@ def run_ensemble(sampler, observables, count, seed=None, *, executor=None, worke
     ConvergenceWarning
         Once, at the end, when a chain sampler's chains have not converged.
     """
-    workers = check_int("workers", workers, 1, allow_none=True)
-    max_in_flight = check_int("max_in_flight", max_in_flight, 1, allow_none=True)
-    batch = check_int("batch", batch, 1)
-    checkpoint_every = check_real("checkpoint_every", checkpoint_every, 0.0)
+    workers, max_in_flight, batch, checkpoint_every = _run_options(workers, max_in_flight, batch, checkpoint_every)
     templates = _normalise_observables(observables)
     count, chunk_size = _chunking(sampler, count, templates, chunk_size)
     state, root = _open(checkpoint, resume, seed)
