@@ -134,9 +134,11 @@ def test_force_on_a_missing_bead(networks):
     assert report.worst == (1, z, i, "force on a bead that does not exist", math.inf)
 
 
-def test_negative_atol_and_zero_tolerance(networks):
+def test_negative_atol_refused_and_zero_tolerance(networks):
     nets = networks["slab"]
-    both(nets, atol=-1.0)
+    for jit in (True, False):
+        with pytest.raises(gl.InvalidParameterError, match="atol must be a finite number >= 0"):
+            check(nets, atol=-1.0, jit=jit)
     strict = both(nets, rtol=0.0, atol=0.0)
     assert strict.n_violations == check(nets, rtol=0.0, atol=0.0, jit=False).n_violations
 
