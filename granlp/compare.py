@@ -11,7 +11,7 @@ written:
 - ``<beta>`` at ``f = 1`` and ``f = 3`` (beads with ``|Q1-Q2|/(Q1+Q2) > 0.1``);
 - ``K = <sxx>/<szz>`` of the mean stress (eq. 15) over the bottom half;
 - the fraction of contacts at a Coulomb edge and the fraction open (``n = 0``);
-- the cost per network (wall clock in this run, one process).
+- the cost per network (wall clock times the worker processes: core-seconds).
 
 All statistics are over the bottom half of the piling, with delete-one-group
 jackknife errors over networks (for the Markov-chain sampler, consecutive samples
@@ -31,7 +31,6 @@ Examples
 
 import datetime
 import html
-import itertools
 import os
 import platform
 import shlex
@@ -43,18 +42,24 @@ import numpy as np
 
 from ._atomic import atomic_savefig, atomic_write_text
 from ._version import __version__
-from .network import Networks
+from .ensemble import run_ensemble
 from .observables import ChargeDistribution, CollectionProfile, ContactStatus, StressField
 from .samplers import get_sampler
 
 __all__ = ["compare", "write_report", "default_options", "describe_problem", "chain_verdict",
-           "ComparisonResult", "QUICK", "DEFAULT_COUNTS", "RHAT_CONVERGED"]
+           "ComparisonResult", "QUICK", "PAPER", "SIZES", "DEFAULT_COUNTS", "RHAT_CONVERGED"]
 
 #: Networks per sampler for ``granlp compare`` (and ``--quick``).
 DEFAULT_COUNTS = {"sequential": 5000, "exact": 1000, "lp-vertex": 200, "uniform": 2000, "qmodel": 5000}
 #: The ``--quick`` piling and ensemble sizes.
 QUICK = {"width": 15, "depth": 100, "mu": 0.4,
          "counts": {"sequential": 2000, "exact": 300, "lp-vertex": 40, "uniform": 400, "qmodel": 2000}}
+#: The paper's piling (``--size paper``): 15 x 1000 at mu = 0.4, every sampler.
+PAPER = {"width": 15, "depth": 1000, "mu": 0.4,
+         "counts": {"sequential": 5000, "exact": 500, "lp-vertex": 200, "uniform": 400, "qmodel": 2000}}
+#: The presets of ``granlp compare --size``: piling and counts (``default``: the
+#: piling given on the command line, 15 x 100 unless said).
+SIZES = {"quick": QUICK, "default": {"counts": DEFAULT_COUNTS}, "paper": PAPER}
 #: Largest split R-hat of a converged set of chains (the uniform sampler's default).
 RHAT_CONVERGED = 1.01
 
@@ -69,8 +74,8 @@ _METHODS = ("Errors: delete-one-group jackknife over networks (20 groups).  alph
             "f = C/<C(z)>.  <beta>: mean collection parameter of the beads with |Q1-Q2|/(Q1+Q2) > 0.1 "
             "in the bin of f.  K = <sxx>/<szz> of the mean stress of eq. (15).  All over the bottom half "
             "of the piling.  The q-model is scalar (no horizontal forces): K and contact statuses do not "
-            "apply.  s/network: wall-clock seconds per network in this run, one process, verification "
-            "by the shared checker included.")
+            "apply.  s/network: wall-clock seconds per network times the worker processes "
+            "(core-seconds; one process unless --workers), verification by the shared checker included.")
 
 
 def default_options(problem, quick=False):
@@ -234,38 +239,35 @@ def _options_text(opts):
     return ", ".join(f"{k}={v!r}" for k, v in opts.items())
 
 
-def _run_one(sampler, n, ss, chunk, progress, obs):
-    """Draw ``n`` networks into ``obs``; returns (networks, wall s, cpu s, warnings)."""
-    t0, c0 = time.perf_counter(), time.process_time()
-    # a chain sampler runs its chains before the first network comes out: it shows
-    # its own progress; the networks of the others are counted here
-    chains = hasattr(sampler, "chains")
-    bar = None
-    if progress and not chains:
-        from tqdm.auto import tqdm
+def _child_cpu():
+    """CPU seconds of this process's finished child processes (the worker pools)."""
+    try:
+        import resource
+    except ImportError:  # pragma: no cover (not POSIX)
+        return 0.0
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
 
-        bar = tqdm(total=n, desc=f"{sampler.name:>10}", unit="net", delay=PROGRESS_DELAY,
-                   leave=False, file=sys.stderr)
-    got = 0
+
+def _run_one(sampler, n, ss, obs, progress, workers, checkpoint):
+    """Draw ``n`` networks into ``obs`` through :func:`granlp.run_ensemble`.
+
+    Returns (ensemble result, wall s, CPU s of this process and its workers,
+    warnings).  The networks, and so the observables, depend on ``ss`` only, not on
+    ``workers``; with ``checkpoint`` the run saves its progress there and resumes
+    from it.
+    """
+    t0, c0, k0 = time.perf_counter(), time.process_time(), _child_cpu()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        gen = sampler.sample(n, seed=ss, progress=bool(progress) and chains)
-        while True:
-            part = list(itertools.islice(gen, chunk))
-            if not part:
-                break
-            nets = Networks.concatenate(part)
-            got += len(nets)
-            for ob in obs.values():
-                ob.accumulate(nets)
-            if bar is not None:
-                bar.update(len(nets))
-    if bar is not None:
-        bar.close()
-    return got, time.perf_counter() - t0, time.process_time() - c0, list(caught)
+        res = run_ensemble(sampler, obs, n, seed=ss, workers=workers, checkpoint=checkpoint,
+                           resume=checkpoint is not None, progress=progress)
+    cpu = time.process_time() - c0 + _child_cpu() - k0
+    return res, time.perf_counter() - t0, cpu, list(caught)
 
 
-def compare(problem, counts=None, seed=0, options=None, progress=False, chunk=20, quick=False, command=None):
+def compare(problem, counts=None, seed=0, options=None, progress=False, quick=False, command=None, workers=1,
+            checkpoint_dir=None):
     """Run each sampler on ``problem`` and accumulate the comparison observables.
 
     Parameters
@@ -283,12 +285,17 @@ def compare(problem, counts=None, seed=0, options=None, progress=False, chunk=20
     progress : bool
         A progress bar per sampler (on standard error), shown only for a sampler
         that runs longer than :data:`PROGRESS_DELAY` seconds.
-    chunk : int
-        Networks accumulated at a time.
     quick : bool
         Use the quick default options (shorter uniform chains).
     command : str, optional
         The command line recorded in the provenance (default: this process's).
+    workers : int
+        Processes per sampler (:func:`granlp.run_ensemble`); the networks and every
+        figure of the result are the same for any number.
+    checkpoint_dir : str or os.PathLike, optional
+        Folder of one checkpoint per sampler (``<name>.ckpt``): each sampler's run
+        saves its progress there and a later call with the same arguments resumes
+        it (a finished sampler is not drawn again).
 
     Returns
     -------
@@ -311,6 +318,8 @@ def compare(problem, counts=None, seed=0, options=None, progress=False, chunk=20
     rows, observables, notes, diagnostics, runs = [], {}, [], {}, []
     date = datetime.datetime.now(datetime.timezone.utc)
     T0, C0 = time.perf_counter(), time.process_time()
+    if checkpoint_dir is not None:
+        os.makedirs(checkpoint_dir, exist_ok=True)
     for ss, (name, n) in zip(seeds, counts.items()):
         try:
             cls = get_sampler(name)
@@ -320,9 +329,11 @@ def compare(problem, counts=None, seed=0, options=None, progress=False, chunk=20
         sampler = cls(problem, **options.get(name, {}))
         obs = {"P": ChargeDistribution(), "beta": CollectionProfile(), "stress": StressField(),
                "contacts": ContactStatus(depth="bottom-half")}
-        got, dt, dc, caught = _run_one(sampler, n, ss, chunk, progress, obs)
+        ckpt = None if checkpoint_dir is None else os.path.join(checkpoint_dir, f"{name}.ckpt")
+        res, dt, dc, caught = _run_one(sampler, n, ss, obs, progress, workers, ckpt)
+        obs, got = res.observables, res.count
         observables[name] = obs
-        diag = getattr(sampler, "diagnostics", None)
+        diag = res.diagnostics
         if isinstance(diag, dict) and ("max_rhat" in diag or "note" in diag):
             ok, line = chain_verdict(diag, getattr(sampler, "rhat_warn", RHAT_CONVERGED), got)
             diagnostics[name] = {"converged": ok, "verdict": line,
@@ -333,8 +344,10 @@ def compare(problem, counts=None, seed=0, options=None, progress=False, chunk=20
                 continue  # said by the verdict
             notes.append(f"{name}: {w.category.__name__}: {w.message}")
         sopts = sampler.options() if hasattr(sampler, "options") else {}
+        wall = max(float(res.elapsed), dt)  # a resumed run: the wall time of all its sessions
         runs.append({"sampler": name, "networks": got, "seed": _seed_text(ss), "options": sopts,
-                     "wall_seconds": dt, "cpu_seconds": dc})
+                     "wall_seconds": wall, "cpu_seconds": dc, "workers": workers,
+                     "resumed": wall > dt + 1.0})
         fit = obs["P"].tail_fit()
         scalar = name == "qmodel"
         op, ed = obs["contacts"].fraction_open(), obs["contacts"].fraction_at_limit()
@@ -352,7 +365,7 @@ def compare(problem, counts=None, seed=0, options=None, progress=False, chunk=20
             "K": "- (scalar model)" if scalar else _fmt(K, 4),
             "at Coulomb edge": "-" if scalar else _fmt(ed, 3),
             "open": "-" if scalar else _fmt(op, 3),
-            "s/network": f"{dt / max(got, 1):.4f}",
+            "s/network": f"{wall * workers / max(got, 1):.4f}",
         })
     provenance = {
         "granlp": __version__,
@@ -393,8 +406,10 @@ def _report_blocks(result):
     runs = result.provenance.get("samplers", [])
     if runs:
         head = ("sampler", "networks", "wall s", "CPU s", "seed", "options")
-        rows = [[r["sampler"], str(r["networks"]), f"{r['wall_seconds']:.1f}", f"{r['cpu_seconds']:.1f}",
-                 r["seed"], _options_text(r["options"])] for r in runs]
+        rows = [[r["sampler"], str(r["networks"]),
+                 f"{r['wall_seconds']:.1f}" + (" (over resumed runs)" if r.get("resumed") else "")
+                 + (f" on {r['workers']} workers" if r.get("workers", 1) > 1 else ""),
+                 f"{r['cpu_seconds']:.1f}", r["seed"], _options_text(r["options"])] for r in runs]
         blocks.append(("table", head, rows, "provenance"))
     return blocks
 

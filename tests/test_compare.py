@@ -39,6 +39,35 @@ def test_compare_cli(tmp_path, capsys):
     assert "| sequential | 200 |" in out and "| qmodel | 200 |" in out
 
 
+def test_compare_resumes_from_its_checkpoints(tmp_path):
+    """With a checkpoint folder each sampler saves its run; the same call again
+    resumes (nothing left to draw) and gives the same table; the networks do not
+    depend on the number of worker processes."""
+    pb = gl.Problem.create(gl.slab(8, 20), 0.3)
+    counts = {"sequential": 30, "qmodel": 30}
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "s/network"} for r in rows]  # noqa: E731
+    plain = compare(pb, counts=counts, seed=5)
+    first = compare(pb, counts=counts, seed=5, checkpoint_dir=tmp_path / "ckpt")
+    assert sorted(p.name for p in (tmp_path / "ckpt").iterdir()) == ["qmodel.ckpt", "sequential.ckpt"]
+    again = compare(pb, counts=counts, seed=5, checkpoint_dir=tmp_path / "ckpt")
+    assert strip(first.rows) == strip(plain.rows) == strip(again.rows)
+    assert [r["networks"] for r in again.provenance["samplers"]] == [30, 30]
+    with_pool = compare(pb, counts={"sequential": 30}, seed=5, workers=2)
+    assert strip(with_pool.rows) == strip(plain.rows)[:1]
+
+
+def test_compare_cli_sizes(tmp_path, capsys):
+    from granlp.compare import PAPER, SIZES
+
+    assert SIZES["paper"] is PAPER and (PAPER["width"], PAPER["depth"], PAPER["mu"]) == (15, 1000, 0.4)
+    out = tmp_path / "paper"
+    assert main(["compare", "--size", "paper", "--samplers", "sequential", "--scale", "0.001", "--resume",
+                 "--no-progress", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "| sequential | 5 |" in text
+    assert "15 x 1000 slab" in (out / "report.md").read_text() and (out / "checkpoints" / "sequential.ckpt").exists()
+
+
 def _tiny_uniform_compare():
     pb = gl.Problem.create(gl.slab(6, 10), 0.4)
     opts = {"uniform": {"chains": 2, "thin": 60, "burn_in": 60}}
