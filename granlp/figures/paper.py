@@ -23,9 +23,10 @@ from ..observables import (
 )
 from ..plotting import plot_f_map
 from ..problem import Problem
-from ..samplers import SequentialBuilder
+from ..errors import InvalidParameterError
+from ..samplers import get_sampler
 
-__all__ = ["FIGURES", "RUN_OPTIONS", "set_run_options", "fig3", "fig4", "fig5", "fig7", "fig9", "fig10", "fig11", "fig12", "fig13", "fig14", "ensemble"]
+__all__ = ["FIGURES", "RUN_OPTIONS", "set_run_options", "measures", "fig3", "fig4", "fig5", "fig7", "fig9", "fig10", "fig11", "fig12", "fig13", "fig14", "ensemble"]
 
 SIZES = ("quick", "paper")
 
@@ -52,10 +53,10 @@ def _paper_figure(fn):
 
 
 #: How figure ensembles run (set with :func:`set_run_options`).
-RUN_OPTIONS = {"workers": 1, "checkpoint_dir": None, "progress": False}
+RUN_OPTIONS = {"workers": 1, "checkpoint_dir": None, "progress": False, "sampler": "sequential"}
 
 
-def set_run_options(workers=None, checkpoint_dir=None, progress=None):
+def set_run_options(workers=None, checkpoint_dir=None, progress=None, sampler=None):
     """Workers, checkpoint folder and progress bars for the figures' ensembles.
 
     ``workers > 1`` runs each ensemble on a local process pool (the result does not
@@ -70,13 +71,34 @@ def set_run_options(workers=None, checkpoint_dir=None, progress=None):
         Folder of the ensembles' checkpoints.
     progress : bool, optional
         Progress bars.
+    sampler : str, optional
+        Name of the independent-draw sampler of every figure's networks
+        (:func:`granlp.samplers.get_sampler`; default ``"sequential"``, the paper's
+        faithful builder; ``"exact"``: the exact sequential measure).
+
+    Raises
+    ------
+    InvalidParameterError
+        An unknown sampler, or a Markov-chain sampler (whose networks are not
+        independent draws).
     """
+    if sampler is not None:
+        cls = get_sampler(sampler)
+        if cls.kind != "independent":
+            raise InvalidParameterError(f"figures need an independent-draw sampler, not the {sampler!r} chains; "
+                                        "choose sequential, exact, lp-vertex or qmodel")
+        RUN_OPTIONS["sampler"] = sampler
     if workers is not None:
         RUN_OPTIONS["workers"] = int(workers)
     if checkpoint_dir is not None:
         RUN_OPTIONS["checkpoint_dir"] = str(checkpoint_dir)
     if progress is not None:
         RUN_OPTIONS["progress"] = bool(progress)
+
+
+def _sampler(problem):
+    """The figures' sampler (:data:`RUN_OPTIONS` ``["sampler"]``) on ``problem``."""
+    return get_sampler(RUN_OPTIONS["sampler"])(problem)
 
 
 def _stream(seed, k=0):
@@ -86,7 +108,7 @@ def _stream(seed, k=0):
 
 def ensemble(problem, count, seed, observables, sampler=None, label=None):
     """Accumulate ``observables`` over ``count`` networks of ``sampler`` (default: the
-    faithful builder) with :func:`granlp.ensemble.run_ensemble` (streamed; network k
+    sampler of :data:`RUN_OPTIONS`) with :func:`granlp.ensemble.run_ensemble` (streamed; network k
     from child k of ``seed``), using :data:`RUN_OPTIONS`.  Returns the observables
     (filled copies, in the order given).
 
@@ -101,7 +123,8 @@ def ensemble(problem, count, seed, observables, sampler=None, label=None):
     observables : sequence of Observable
         Empty templates.
     sampler : Sampler, optional
-        Default: the faithful builder.
+        Default: the sampler of :data:`RUN_OPTIONS` (the faithful builder unless
+        :func:`set_run_options` said otherwise).
     label : str, optional
         Name of the checkpoint file.
 
@@ -112,9 +135,11 @@ def ensemble(problem, count, seed, observables, sampler=None, label=None):
     """
     from ..ensemble import run_ensemble
 
-    sampler = SequentialBuilder(problem) if sampler is None else sampler
+    sampler = _sampler(problem) if sampler is None else sampler
     obs = {f"{k}_{o.name}": o for k, o in enumerate(observables)}
     ckpt = None
+    if label and sampler.name != "sequential":
+        label = f"{label}_{sampler.name}"
     if RUN_OPTIONS["checkpoint_dir"] and label:
         os.makedirs(RUN_OPTIONS["checkpoint_dir"], exist_ok=True)
         ckpt = os.path.join(RUN_OPTIONS["checkpoint_dir"], f"{label}.ckpt")
@@ -128,8 +153,9 @@ def fig3(size="quick", seed=3, mus=(0.2, 0.4, 0.6)):
     """Fig. 3: grey maps of ``f = C/<C(z)>`` for one 50 x 100 network at three mu.
 
     The paper's caption gives mu = 0.2, 0.4, 0.6 (its text says 0.1, 0.4, 0.6); both
-    sizes draw the paper's 50 x 100 slab under a free surface with the faithful
-    builder (one network per mu: cheap).
+    sizes draw the paper's 50 x 100 slab under a free surface with the figures'
+    sampler (the faithful builder unless :func:`set_run_options` says otherwise;
+    one network per mu: cheap).
 
     %(figure_parameters)s
     mus : sequence of float
@@ -144,7 +170,7 @@ def fig3(size="quick", seed=3, mus=(0.2, 0.4, 0.6)):
     data = {}
     seeds = np.random.SeedSequence(seed).spawn(len(mus))
     for ax, mu, ss in zip(np.atleast_1d(axes), mus, seeds):
-        nets = SequentialBuilder(Problem.create(slab(50, 100), mu)).draw(ss)
+        nets = _sampler(Problem.create(slab(50, 100), mu)).draw(ss)
         fb = nets.f[0, nets.geometry.depth // 2:]
         data[mu] = {"sigma_f": float(np.nanstd(fb)), "max_f": float(np.nanmax(fb))}
         plot_f_map(nets, ax=ax, vmax=2.5, colorbar=ax is np.atleast_1d(axes)[-1])
@@ -162,12 +188,19 @@ _FIG4 = {
 }
 
 
-@functools.lru_cache(maxsize=4)
-def _fig4_runs(size, seed):
+def _fig4_runs(size, seed, sampler=None):
+    """``mu -> (P(f), <beta>(f), sigma_f(z))`` of the Fig. 4 / Fig. 7 ensembles of
+    ``sampler`` (a name; default the figures' sampler), computed once per process."""
+    return _fig4_cached(size, seed, sampler or RUN_OPTIONS["sampler"])
+
+
+@functools.lru_cache(maxsize=8)
+def _fig4_cached(size, seed, name):
     out = {}
     for k, (mu, (w, d, n)) in enumerate(_FIG4[size].items()):
         obs = (ChargeDistribution(), CollectionProfile(), ChargeFluctuations())
-        out[mu] = ensemble(Problem.create(slab(w, d), mu), n, _stream(seed, k), obs, label=f"fig4_{size}_mu{mu}")
+        pb = Problem.create(slab(w, d), mu)
+        out[mu] = ensemble(pb, n, _stream(seed, k), obs, sampler=get_sampler(name)(pb), label=f"fig4_{size}_mu{mu}")
     return out
 
 
@@ -232,6 +265,53 @@ def fig7(size="quick", seed=4):
     ax.set_ylabel(r"$\langle\beta\rangle$")
     ax.legend()
     ax.set_title(r"Collection parameter, $|Q_1-Q_2|/(Q_1+Q_2) > 0.1$ (paper Fig. 7)")
+    return fig, data
+
+
+@_paper_figure
+def measures(size="quick", seed=4, samplers=("sequential", "exact")):
+    """Figs. 4 and 7 under several measures: for each mu of Fig. 4 (one row each),
+    ``P(f)`` on a log scale, ``sigma_f(z)`` and ``<beta>(f)`` of every sampler on
+    the same Axes, from the Fig. 4 / Fig. 7 ensembles (same pilings, sizes and
+    seed), with jackknife errors.  Default: the paper's faithful builder against
+    the exact sequential measure (each ``p`` uniform in the interval that keeps a
+    completion of the whole network).
+
+    %(figure_parameters)s
+    samplers : sequence of str
+        Names of independent-draw samplers (:func:`granlp.samplers.get_sampler`).
+
+    %(figure_returns)s
+        mu -> sampler -> apparent tail exponent ``alpha`` with its error, ``c`` and
+        fit window (``P ~ exp(-c f^alpha)`` over ``f >= 1.5``), ``sigma_f`` of the
+        bottom half, ``<beta>`` at f = 1 and 3 and over all kept beads, networks.
+    """
+    import matplotlib.pyplot as plt
+
+    runs = {name: _fig4_runs(size, seed, name) for name in samplers}
+    mus = list(_FIG4[size])
+    fig, axes = plt.subplots(len(mus), 3, figsize=(15, 4.2 * len(mus)), constrained_layout=True, squeeze=False)
+    data = {}
+    for row, mu in zip(axes, mus):
+        w, d, n = _FIG4[size][mu]
+        data[mu] = {}
+        for k, name in enumerate(samplers):
+            P, B, sig = runs[name][mu]
+            fit = P.tail_fit()
+            P.plot(ax=row[0], mean_field=k == 0, label=name)
+            sig.plot(ax=row[1], fmt=".", ms=2, label=name)
+            B.plot(ax=row[2], label=name)
+            data[mu][name] = {"alpha": fit.alpha, "alpha_err": fit.alpha_err, "c": fit.c, "window": list(fit.window),
+                              "sigma_f": float(P.sigma_f().value), "sigma_f_err": float(P.sigma_f().error),
+                              "beta_f1": B.at(1.0).value, "beta_f3": B.at(3.0).value, "beta_all": B.overall().value,
+                              "networks": int(P.n_networks)}
+        row[0].set_title(f"P(f), bottom half, mu = {mu:g} ({n} x {w}x{d} each)")
+        row[1].set_title(f"sigma_f(z), mu = {mu:g}")
+        row[2].set_title(r"$\langle\beta\rangle(f)$, " + f"mu = {mu:g}")
+        row[2].set_xlabel("f")
+        for ax in row:
+            ax.legend(fontsize=8)
+    fig.suptitle("Figs. 4 and 7 under the measures of " + ", ".join(samplers))
     return fig, data
 
 
@@ -310,7 +390,7 @@ def fig10(size="quick", seed=10, ratio=10.0):
     pb = _overload_problem(ratio)
     n = 5000 if size == "paper" else 300
     (R,) = ensemble(pb, n, _stream(seed), (OverloadResponse(),), label=f"fig10_{size}")
-    one = SequentialBuilder(pb).draw(np.random.SeedSequence(seed).spawn(1)[0])
+    one = _sampler(pb).draw(np.random.SeedSequence(seed).spawn(1)[0])
     fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.5), constrained_layout=True)
     plot_f_map(one, ax=a, vmax=float(np.nanpercentile(one.f, 99)))
     a.set_title(f"one realization, dC0/C0 = {ratio:g}, mu = 0.4, w = 0")
@@ -366,7 +446,7 @@ def fig12(size="quick", seed=12, base=101):
     """
     import matplotlib.pyplot as plt
 
-    nets = SequentialBuilder(Problem.create(heap(base), 0.2)).draw(np.random.SeedSequence(seed))
+    nets = _sampler(Problem.create(heap(base), 0.2)).draw(np.random.SeedSequence(seed))
     g = nets.geometry
     x = g.x()[-1] - g.x()[-1][g.mask[-1]].mean()
     fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
@@ -378,8 +458,14 @@ def fig12(size="quick", seed=12, base=101):
     return fig, {"max": float(nets.charge[0, -1][m].max())}
 
 
-@functools.lru_cache(maxsize=2)
 def _heap_runs(size, seed, base=101):
+    """``(mu, b) -> (floor charge, stress eq. 15, contact stress)`` of the heap
+    ensembles of the figures' sampler, computed once per process."""
+    return _heap_cached(size, seed, base, RUN_OPTIONS["sampler"])
+
+
+@functools.lru_cache(maxsize=4)
+def _heap_cached(size, seed, base, name):
     n = 100000 if size == "paper" else 1000
     out = {}
     for k, (mu, b) in enumerate(((0.0, 0.0), (0.2, -1.275), (0.2, 0.0), (0.2, 1.275))):

@@ -10,6 +10,7 @@ qmodel) and Markov chains (:class:`ChainSampler`: uniform), whose
 
 import importlib
 
+from ..errors import InvalidParameterError
 from .base import ChainResult, ChainSampler, IndependentSampler, Sampler
 from .sequential import SequentialBuilder
 
@@ -41,18 +42,19 @@ def get_sampler(name):
 
     Raises
     ------
-    ValueError
-        For an unknown name, or a sampler this version of granlp does not have.
+    InvalidParameterError
+        For an unknown name, or a sampler this version of granlp does not have
+        (a ``ValueError``).
     """
     try:
         target = SAMPLERS[name]
     except KeyError:
-        raise ValueError(f"unknown sampler {name!r}; choose one of {', '.join(SAMPLERS)}") from None
+        raise InvalidParameterError(f"unknown sampler {name!r}; choose one of {', '.join(SAMPLERS)}") from None
     mod, cls = target.split(":")
     try:
         module = importlib.import_module(mod)
     except ModuleNotFoundError as e:
         if e.name == mod:
-            raise ValueError(f"sampler {name!r} is not available in this version of granlp") from None
+            raise InvalidParameterError(f"sampler {name!r} is not available in this version of granlp") from None
         raise
     return getattr(module, cls)
