@@ -24,6 +24,15 @@ Usage::
     timeout 600 python scripts/bench_uniform.py --sizes 15x50 --disorder 3      # per-contact angles
     python scripts/bench_uniform.py --response [--disorder 3]                   # shear choice
     timeout 3000 python scripts/bench_uniform.py --schedules --sizes 15x50 --count 400  # fixed vs measured
+    python scripts/bench_uniform.py --engines            # table engine (default) vs cone engine, 4 sizes
+
+``--engines`` runs the sampler itself (``UniformSampler.run_chains``, fixed schedule:
+``--burn-sweeps`` sweeps, then ``--per`` states per chain over ``--sweeps`` sweeps) with
+the table engine (the default) and the cone engine (the earlier method) from the same
+seed, on 15 x 50, 15 x 200, 15 x 1000 and 50 x 100 by default; the cone engine only
+where its estimated cost is below ``--cone-budget`` CPU seconds.  It prints the CPU
+seconds per effective sample of the bottom layer's charges and of the P(f) bins, the
+sweeps per effective sample, and the growth exponents with the number of beads.
 
 ``--schedules`` compares, on each size, the fixed schedule of earlier versions (thin one
 sweep, burn-in 100 sweeps) with the default, measured one (``thin=None``) for
@@ -50,7 +59,8 @@ from granlp.samplers import _hitrun as H
 from granlp.diagnostics import ConvergenceWarning
 from granlp.samplers.uniform import DEFAULT_COMPENSATION, DIRECTIONS, UniformSampler, halfspaces
 
-__all__ = ["shear_matrix", "response_decay", "granlp_run", "hopsy_run", "report", "schedule_run", "main"]
+__all__ = ["shear_matrix", "response_decay", "granlp_run", "hopsy_run", "report", "schedule_run", "engine_run",
+           "engines_table", "main"]
 
 
 def response_decay(width, depth, mu, lam, depths=(2, 5, 10, 20, 50, 100), disorder=0.0, disorder_seed=0):
@@ -208,6 +218,83 @@ def schedule_run(problem, count, seed, **options):
             "cpu_per_ess": cpu / d["min_ess_bulk"], "tuned": d.get("tuned")}
 
 
+def engine_run(problem, engine, chains, sweeps, per, burn_sweeps, seed):
+    """The sampler's own chains with one engine and a fixed schedule; cost per effective sample.
+
+    ``burn_sweeps`` sweeps discarded, then ``per`` states stored per chain, one every
+    ``sweeps // per`` sweeps.  The diagnosed quantities are the charges of four beads of
+    the bottom layer and the bottom half's P(f) bins; the CPU seconds are those of the
+    chains (burn-in included, compilation excluded).
+
+    Returns
+    -------
+    dict
+        ``cpu_seconds``, ``ms_per_sweep``, ``max_rhat``, ``ess_charges`` and ``ess_bins``
+        (smallest bulk ESS of each group), ``cpu_per_ess_charges``, ``cpu_per_ess_bins``,
+        ``sweeps_per_ess`` (stored sweeps per effective sample, the worse group).
+    """
+    N = problem.n_beads
+    D, W = problem.shape
+    every = max(1, sweeps // per)
+    beads = [(D - 1, i) for i in sorted({0, W // 4, W // 2, (3 * W) // 4})]
+    s = UniformSampler(problem, chains=chains, thin=every * N, burn_in=burn_sweeps * N, engine=engine, beads=beads)
+    s._warm()
+    res = s.run_chains(per, seed=seed)
+    d = res.diagnostics
+    q = d["quantities"]
+    ch = min(v["ess_bulk"] for k, v in q.items() if k.startswith("C["))
+    bins = min(v["ess_bulk"] for k, v in q.items() if k.startswith("P("))
+    cpu = d["cpu_seconds"]
+    total_sweeps = chains * (burn_sweeps + per * every)
+    return {"engine": s.engine_used, "cpu_seconds": cpu, "ms_per_sweep": 1e3 * cpu / total_sweeps,
+            "max_rhat": d["max_rhat"], "ess_charges": ch, "ess_bins": bins,
+            "cpu_per_ess_charges": cpu / ch, "cpu_per_ess_bins": cpu / bins,
+            "sweeps_per_ess": chains * per * every / min(ch, bins)}
+
+
+def engines_table(sizes, mu, chains, sweeps, per, burn_sweeps, seed, cone_budget):
+    """Print the engines' cost per effective sample on each size and the growth exponents with N."""
+    print(f"uniform sampler engines: mu = {mu}, {chains} chains, {burn_sweeps} burn-in sweeps, {per} stored per "
+          f"chain over {sweeps} sweeps; CPU s per effective sample (smallest bulk ESS of 4 bottom-layer charges / "
+          "of the bottom half's P(f) bins), CPU of the chains incl. burn-in, one core", flush=True)
+    print(f"  {'slab':>9s} {'engine':>6s} {'ms/sweep':>9s} {'s/ESS C':>9s} {'s/ESS P(f)':>10s} {'sweeps/ESS':>10s} "
+          f"{'R-hat':>6s} {'CPU s':>8s}")
+    rows = {}
+    for size in sizes:
+        W, D = (int(x) for x in size.lower().split("x"))
+        pr = Problem.create(slab(W, D), mu)
+        out = {}
+        for engine in ("table", "cone"):
+            if engine == "cone" and "table" in out:
+                # estimate the cone engine's cost from a few sweeps before committing to it
+                probe = engine_run(pr, "cone", 1, 2, 2, 0, seed)
+                est = probe["ms_per_sweep"] * chains * (burn_sweeps + sweeps) / 1e3
+                if est > cone_budget:
+                    print(f"  {W:>4d}x{D:<4d} {'cone':>6s} {probe['ms_per_sweep']:9.1f}   (not run: about {est:.0f} CPU s "
+                          f"> --cone-budget {cone_budget:g})", flush=True)
+                    continue
+            r = engine_run(pr, engine, chains, sweeps, per, burn_sweeps, seed)
+            out[engine] = r
+            print(f"  {W:>4d}x{D:<4d} {r['engine']:>6s} {r['ms_per_sweep']:9.1f} {r['cpu_per_ess_charges']:9.3g} "
+                  f"{r['cpu_per_ess_bins']:10.3g} {r['sweeps_per_ess']:10.3g} {r['max_rhat']:6.3f} "
+                  f"{r['cpu_seconds']:8.1f}", flush=True)
+        if "cone" in out:
+            print(f"  {'':>9s} ratio cone / table: {out['cone']['ms_per_sweep'] / out['table']['ms_per_sweep']:.2f} "
+                  f"per sweep, {out['cone']['cpu_per_ess_charges'] / out['table']['cpu_per_ess_charges']:.2f} per "
+                  "effective sample of the charges", flush=True)
+        rows[(W, D)] = out
+    for engine in ("table", "cone"):
+        for W in sorted({w for w, _ in rows}):
+            pts = [(w * d, rows[(w, d)][engine]) for (w, d) in rows if w == W and engine in rows[(w, d)]]
+            if len(pts) >= 2:
+                n = np.log([p[0] for p in pts])
+                for key, label in (("ms_per_sweep", "ms per sweep"), ("cpu_per_ess_charges", "s per ESS (C)"),
+                                   ("cpu_per_ess_bins", "s per ESS (P(f))")):
+                    slope = np.polyfit(n, np.log([p[1][key] for p in pts]), 1)[0]
+                    print(f"  growth with N at width {W}, {engine}: {label} ~ N^{slope:.2f}")
+    return rows
+
+
 def report(name, r):
     ok = "" if r["checker_ok"] else "  (CHECKER: some networks violate the model)"
     print(f"  {name:44s} {r['steps_per_second']:10.3g} steps/s  min ESS {r['min_ess']:7.1f}  "
@@ -217,7 +304,8 @@ def report(name, r):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--sizes", nargs="+", default=["15x50", "25x100"], help="WIDTHxDEPTH")
+    ap.add_argument("--sizes", nargs="+", default=None,
+                    help="WIDTHxDEPTH (default 15x50 25x100; with --engines 15x50 15x200 15x1000 50x100)")
     ap.add_argument("--mu", type=float, default=0.4)
     ap.add_argument("--disorder", type=float, default=0.0,
                     help="geometric disorder d (degrees): every contact angle uniform in [60 - d, 60 + d]")
@@ -235,7 +323,18 @@ def main(argv=None):
     ap.add_argument("--count", type=int, default=400, help="networks per run of --schedules (default 400)")
     ap.add_argument("--response", action="store_true",
                     help="only print the linear response |dC| vs depth for several shears (201 x 120 slab)")
+    ap.add_argument("--engines", action="store_true",
+                    help="only compare the table engine (default) with the cone engine (the earlier method) on "
+                         "--sizes (default here 15x50 15x200 15x1000 50x100)")
+    ap.add_argument("--cone-budget", type=float, default=3600.0,
+                    help="with --engines: skip the cone engine where it would take more CPU seconds (default 3600)")
     args = ap.parse_args(argv)
+    if args.engines:
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        engines_table(args.sizes or ["15x50", "15x200", "15x1000", "50x100"], args.mu, args.chains, args.sweeps, args.per, args.burn_sweeps, args.seed,
+                      args.cone_budget)
+        return 0
+    args.sizes = args.sizes or ["15x50", "25x100"]
     if args.response:
         print(f"largest |dC| in a layer after a unit move of the middle top bead, 201 x 120 slab, mu = {args.mu}, "
               f"disorder {args.disorder} deg:")

@@ -13,7 +13,7 @@ from granlp.samplers import ChainSampler, IndependentSampler
 
 
 def _sampler(**kw):
-    opts = dict(chains=2, thin=5, burn_in=20, refresh=10)
+    opts = dict(chains=2, thin=5, burn_in=20, refresh=10, engine="cone")
     opts.update(kw)
     return gl.UniformSampler(gl.Problem.create(gl.slab(6, 10), 0.4), **opts)
 

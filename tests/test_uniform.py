@@ -137,10 +137,11 @@ def test_the_comparison_detects_another_measure():
     assert min(pvals) < ALPHA
 
 
-def test_rhat_converged_and_short_runs():
-    # converged: a 3 x 4 slab, long chains
+@pytest.mark.parametrize("engine", ["cone", "table"])
+def test_rhat_converged_and_short_runs(engine):
+    # converged: a 3 x 4 slab, long chains (10 sweeps between networks)
     pr = Problem.create(slab(3, 4), 0.4)
-    s = UniformSampler(pr, chains=4, thin=50, burn_in=2000)
+    s = UniformSampler(pr, chains=4, thin=120, burn_in=2400, engine=engine)
     with warnings.catch_warnings():
         warnings.simplefilter("error", ConvergenceWarning)
         s.run(800, seed=8)
@@ -148,7 +149,7 @@ def test_rhat_converged_and_short_runs():
     assert d["max_rhat"] < 1.02 and d["min_ess_bulk"] > 200
     # deliberately short: a 15 x 30 slab, no burn-in, 40 steps between networks, from
     # four different sequential-builder networks
-    short = UniformSampler(Problem.create(slab(15, 30), 0.4), chains=4, thin=40, burn_in=0)
+    short = UniformSampler(Problem.create(slab(15, 30), 0.4), chains=4, thin=40, burn_in=0, engine=engine)
     with pytest.warns(ConvergenceWarning):
         nets = short.run(80, seed=9)
     assert short.diagnostics["max_rhat"] > 1.2

@@ -78,7 +78,7 @@ def test_regular_lattice_bit_for_bit_unchanged(name, general):
     # regular lattice (its 3-d coefficient array): it must reproduce the old chains too.
     make, kw, count, seed, digest, last = REFERENCE[name]
     pr = make()
-    s = UniformSampler(pr, **kw)
+    s = UniformSampler(pr, engine="cone", **kw)  # the stored runs are the cone engine's chains
     if general:
         s._static = s._static[:6] + (H.bead_coefficients(pr, compact=False),)
         assert s._static[6].ndim == 3

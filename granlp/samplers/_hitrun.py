@@ -36,6 +36,12 @@ Kernels
     rounding does not accumulate in the incremental updates).
 :func:`frictionless_kernel`
     The frictionless (``mu = 0``) network of a piling with per-contact angles.
+:func:`table_chain`, :func:`table_sweep`
+    Coordinate hit-and-run in the sheared coordinates ``u`` with the response
+    tabulated once (:func:`response_tables`, regular cyclic slabs), the forces
+    brought up to date lazily and rows that provably cannot bound the chord
+    passed over (:mod:`granlp.samplers.uniform`, "Engines"); the network is
+    recomputed from ``u`` (:func:`forward_sheared`) after every block of rows.
 """
 
 import math
@@ -48,7 +54,8 @@ from .. import _kernels as K
 from ..equations import N_VCOEF, vertex_split
 
 __all__ = ["forward", "min_slack", "hitrun_step", "coordinate_step", "run_chain", "chain_kernel", "frictionless_kernel",
-           "bead_coefficients", "N_COEF", "HITRUN", "COORDINATE", "MIXED"]
+           "bead_coefficients", "N_COEF", "HITRUN", "COORDINATE", "MIXED", "forward_sheared", "sheared_of_p",
+           "response_tables", "law_slacks", "table_sweep", "table_chain", "N_LAW", "CERT_MARGIN"]
 
 #: Direction kinds of :func:`run_chain`.
 HITRUN, COORDINATE, MIXED = 0, 1, 2
@@ -469,3 +476,275 @@ def chain_kernel(grid, coef, scale, lam, beads, kind, rng, p, counts, out_p):
             out_p[kept] = p
             kept += 1
     return stuck
+
+
+# -- the tabulated coordinate move (regular cyclic slabs) --------------------------------------
+
+
+@numba.njit(cache=True)
+def forward_sheared(mask, ul, ur, lid, w, coef, lam, u, z_from, f):
+    """Free parameters and forces from the sheared coordinates ``u``, rows ``z_from`` and below.
+
+    ``f = (p, q1, q2, s1, s2)`` is written in place for rows ``z >= z_from`` (the
+    rows above must be those of the same ``u``): ``p = u + lam (v1 + v2)``, with
+    ``v1 + v2`` the charge the bead receives plus its weight, then eq. (5).  With
+    ``lid = 0`` and ``w = 0`` it gives the linear response to a direction ``du``.
+    """
+    p, q1, q2, s1, s2 = f
+    D, W = mask.shape
+    for z in range(z_from, D):
+        for i in range(W):
+            if not mask[z, i]:
+                p[z, i] = 0.0
+                q1[z, i] = 0.0
+                q2[z, i] = 0.0
+                s1[z, i] = 0.0
+                s2[z, i] = 0.0
+                continue
+            Q1, Q2, S1, S2 = K.incoming(ul, ur, lid, q1, q2, s1, s2, z, i)
+            v1, v2 = K.bead_base(coef, z, i, Q1, Q2, S1, S2, w)
+            x = u[z, i] + lam * (v1 + v2)
+            p[z, i] = x
+            x1, x2 = vertex_split(S1 + S2, x)
+            q1[z, i], q2[z, i] = K.bead_shift(coef, z, i, v1, v2, x)
+            s1[z, i] = x1
+            s2[z, i] = x2
+
+
+#: Law rows per bead in the tabulated move: the six constraints of :func:`_bead_bounds`,
+#: ``(s1 - a1 q1, b1 q1 - s1, s2 - a2 q2, b2 q2 - s2, q1, q2) >= 0``.
+N_LAW = 6
+#: Relative margin of the far-field certificate of :func:`table_sweep` (rounding).
+CERT_MARGIN = 1e-9
+
+
+def response_tables(mask, ul, ur, coef, lam):
+    """The response of the contact laws to a unit move of one bead's sheared coordinate.
+
+    On a regular cyclic slab without holes the layer recursion with ``w = 0`` is
+    the same at every bead, so the change of every contact law after a unit move
+    ``du`` at ``(z0, i0)`` depends only on ``(z - z0, (i - i0) mod width)`` and not
+    on the state: it is computed once, by :func:`forward_sheared` from a unit ``u``
+    at ``(0, 0)`` without load.
+
+    Parameters
+    ----------
+    mask, ul, ur : arrays (depth, width)
+        The lattice (every bead present, cyclic).
+    coef : float array (4,)
+        The 60 degree slopes (the compact :func:`bead_coefficients`).
+    lam : float
+        Shear of the coordinates.
+
+    Returns
+    -------
+    G : float array (depth, 2 width N_LAW)
+        ``G[dz, N_LAW (width + c) + k]`` (doubled: the same at ``c - width``, so that
+        a row of the cone of a move at column ``i0`` is the contiguous slice from
+        ``N_LAW (width - i0)``): the change of law row ``k`` of the bead ``dz`` rows
+        below and ``c = (i - i0) mod width`` columns to the right of the moved
+        bead.  Units: bead weights per unit ``du``.
+    tail : float array (depth,)
+        ``tail[dz] = max |G[dz']|`` over ``dz' >= dz``: a bound on the change of any
+        law ``dz`` or more rows below a unit move.
+    """
+    D, W = mask.shape
+    u = np.zeros((D, W))
+    u[0, 0] = 1.0
+    f = tuple(np.zeros((D, W)) for _ in range(5))
+    forward_sheared(mask, ul, ur, np.zeros(W), 0.0, coef, lam, u, 0, f)
+    _, d1, d2, e1, e2 = f
+    a1, b1, a2, b2 = (float(x) for x in coef[:4])
+    law = np.stack([e1 - a1 * d1, b1 * d1 - e1, e2 - a2 * d2, b2 * d2 - e2, d1, d2], axis=-1)  # (D, W, 6)
+    G = np.ascontiguousarray(np.concatenate([law, law], axis=1).reshape(D, 2 * W * N_LAW))
+    tail = np.maximum.accumulate(np.abs(law).reshape(D, -1).max(axis=1)[::-1])[::-1]
+    return G, np.ascontiguousarray(tail)
+
+
+@numba.njit(cache=True)
+def sheared_of_p(mask, ul, ur, lid, w, coef, lam, p, u):
+    """The sheared coordinates ``u = p - lam (v1 + v2)`` of the network with free parameters ``p``.
+
+    ``v1 + v2`` is the charge the bead receives plus its weight (eq. 5), so that
+    :func:`forward_sheared` of ``u`` gives ``p`` back (up to rounding).  Writes ``u``.
+    """
+    D, W = mask.shape
+    q1 = np.zeros((D, W))
+    q2 = np.zeros((D, W))
+    s1 = np.zeros((D, W))
+    s2 = np.zeros((D, W))
+    for z in range(D):
+        for i in range(W):
+            u[z, i] = 0.0
+            if not mask[z, i]:
+                continue
+            Q1, Q2, S1, S2 = K.incoming(ul, ur, lid, q1, q2, s1, s2, z, i)
+            v1, v2 = K.bead_base(coef, z, i, Q1, Q2, S1, S2, w)
+            x = p[z, i]
+            u[z, i] = x - lam * (v1 + v2)
+            x1, x2 = vertex_split(S1 + S2, x)
+            q1[z, i], q2[z, i] = K.bead_shift(coef, z, i, v1, v2, x)
+            s1[z, i] = x1
+            s2[z, i] = x2
+
+
+@numba.njit(cache=True)
+def law_slacks(coef, f, z_from, S, mrow):
+    """The law rows of every bead of rows ``z_from`` and below, ``S[z, N_LAW i + k]``, and their row minima."""
+    _, q1, q2, s1, s2 = f
+    D, W = q1.shape
+    a1, b1, a2, b2 = coef[0], coef[1], coef[2], coef[3]
+    for z in range(z_from, D):
+        m = math.inf
+        for i in range(W):
+            x1, x2, y1, y2 = q1[z, i], q2[z, i], s1[z, i], s2[z, i]
+            g = (y1 - a1 * x1, b1 * x1 - y1, y2 - a2 * x2, b2 * x2 - y2, x1, x2)
+            for k in range(N_LAW):
+                S[z, N_LAW * i + k] = g[k]
+                m = min(m, g[k])
+        mrow[z] = m
+
+
+@numba.njit(cache=True)
+def _sync_row(G, z, S, lz, li, lt, start, stop, W):
+    # apply the logged moves start .. stop-1 that reach row z (row z >= their row); returns the row minimum
+    nl = N_LAW * W
+    s = S[z]
+    for k in range(start, stop):
+        z0 = lz[k]
+        if z0 > z:
+            continue
+        o = N_LAW * (W - li[k])
+        t = lt[k]
+        g = G[z - z0]
+        for j in range(nl):
+            s[j] += t * g[o + j]
+    m = math.inf
+    for j in range(nl):
+        m = min(m, s[j])
+    return m
+
+
+@numba.njit(cache=True)
+def table_sweep(grid, coef, tables, blocks, lam, rng, u, f, work):
+    """One sweep of exact coordinate moves over a regular cyclic slab, block by block; returns the stuck moves.
+
+    The piling is cut into blocks of rows (``blocks = (rows, first, bz, bi)``:
+    block ``k`` is rows ``rows[k] .. rows[k+1] - 1``, its beads ``(bz[j], bi[j])``
+    for ``first[k] <= j < first[k+1]``), visited top to bottom.  In a block
+    ``[a, b)`` with ``m`` beads: ``m`` coordinate hit-and-run moves, each on a bead
+    of the block drawn uniformly, each on the exact chord of the line in the whole
+    polytope; then the network is recomputed from ``u`` from row ``a`` down
+    (:func:`forward_sheared`), exact again.
+
+    Within a block the forces are not updated move by move.  The moves are
+    logged (row, column, ``t``); the law rows ``S`` of a row are brought up to
+    date (the logged moves above it applied, ``S += t G``, :func:`_sync_row`) only
+    when a later move needs them exactly.  A move at ``(z0, i0)`` walks the rows
+    ``z >= z0`` of its cone, keeping the chord ``[tmin, tmax]`` found so far and
+    ``T = max(-tmin, tmax)``.  A row is passed over when it provably cannot
+    shorten the chord: its smallest law value when it was last exact, ``mex[z]``,
+    minus what the block's moves logged since then can have taken off,
+    ``(tsum - tsync[z]) tail[max(z - b + 1, 0)]`` (``tsum``: the sum of the
+    logged ``|t|``; every logged move is at a row ``<= b - 1``), is at least
+    ``T tail[z - z0]``, the most this move can take off over the chord.  Then
+    every law ``g0 + t g1`` of the row has ``g0 >= |g1| T``, the skip test of
+    :func:`_bead_bounds`, and the chord is the one the law-by-law walk of the
+    whole cone gives.  Otherwise the row is synchronised and bounded law by law.
+    ``t`` is then drawn uniformly on the chord, as in :func:`coordinate_step`.
+
+    ``u`` is the state, ``f = (p, q1, q2, s1, s2)`` its network (exact on entry
+    and on exit); ``work = (S, mex, tsync, applied, lz, li, lt)``, with ``S`` and
+    ``mex`` those of ``f`` on entry (:func:`law_slacks`).
+    """
+    mask, ul, ur, cyclic, lid, w = grid
+    G, tail = tables
+    rows, first, bz, bi = blocks
+    S, mex, tsync, applied, lz, li, lt = work
+    D, W = mask.shape
+    nl = N_LAW * W
+    c1 = 1.0 + CERT_MARGIN
+    stuck = 0
+    for blk in range(rows.shape[0] - 1):
+        a = rows[blk]
+        b = rows[blk + 1]
+        j0 = first[blk]
+        m = first[blk + 1] - j0
+        if m == 0:
+            continue
+        nlog = 0
+        tsum = 0.0
+        for z in range(a, D):
+            applied[z] = 0
+            tsync[z] = 0.0
+        for _ in range(m):
+            j = j0 + int(rng.random() * m)
+            if j >= j0 + m:
+                j = j0 + m - 1
+            z0 = bz[j]
+            i0 = bi[j]
+            o = N_LAW * (W - i0)
+            tmin = -math.inf
+            tmax = math.inf
+            T = math.inf
+            for z in range(z0, D):
+                dz = z - z0
+                dd = z - b + 1
+                if dd < 0:
+                    dd = 0
+                if mex[z] - (tsum - tsync[z]) * tail[dd] * c1 >= T * tail[dz] * c1:
+                    continue
+                if applied[z] < nlog:
+                    mex[z] = _sync_row(G, z, S, lz, li, lt, applied[z], nlog, W)
+                    applied[z] = nlog
+                    tsync[z] = tsum
+                srow = S[z]
+                grow = G[dz]
+                for jj in range(nl):
+                    g0 = srow[jj]
+                    g1 = grow[o + jj]
+                    if g0 < abs(g1) * T:
+                        tmin, tmax = _bound(g0, g1, tmin, tmax)
+                        T = tmax if tmax > -tmin else -tmin
+            if not (tmax > tmin and math.isfinite(tmax - tmin)):
+                stuck += 1
+                continue
+            t = tmin + (tmax - tmin) * rng.random()
+            u[z0, i0] += t
+            lz[nlog] = z0
+            li[nlog] = i0
+            lt[nlog] = t
+            nlog += 1
+            tsum += abs(t)
+        forward_sheared(mask, ul, ur, lid, w, coef, lam, u, a, f)
+        law_slacks(coef, f, a, S, mex)
+    return stuck
+
+
+@numba.njit(cache=True)
+def table_chain(grid, coef, tables, blocks, lam, rng, u, counts, out_p):
+    """A chain of :func:`table_sweep` sweeps from the sheared state ``u`` (in place).
+
+    ``counts = (n_burn, n_keep, thin)`` in sweeps; ``out_p[k]`` receives the ``p``
+    of the ``k``-th stored state.  Returns ``(stuck moves, p at the end)``.
+    """
+    mask, ul, ur, cyclic, lid, w = grid
+    rows, first, bz, bi = blocks
+    n_burn, n_keep, thin = counts
+    D, W = mask.shape
+    f = (np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)))
+    mlog = 1
+    for k in range(rows.shape[0] - 1):
+        mlog = max(mlog, first[k + 1] - first[k])
+    work = (np.zeros((D, N_LAW * W)), np.zeros(D), np.zeros(D), np.zeros(D, dtype=np.int64),
+            np.zeros(mlog, dtype=np.int64), np.zeros(mlog, dtype=np.int64), np.zeros(mlog))
+    forward_sheared(mask, ul, ur, lid, w, coef, lam, u, 0, f)
+    law_slacks(coef, f, 0, work[0], work[1])
+    stuck = 0
+    kept = 0
+    for sweep in range(n_burn + n_keep * thin):
+        stuck += table_sweep(grid, coef, tables, blocks, lam, rng, u, f, work)
+        if sweep >= n_burn and (sweep - n_burn + 1) % thin == 0:
+            out_p[kept] = f[0]
+            kept += 1
+    return stuck, f[0].copy()

@@ -100,6 +100,48 @@ Moves
 ``direction="mixed"``
     At each step, a full direction with probability ``1/N``, a coordinate otherwise.
 
+Engines of the coordinate moves
+-------------------------------
+``engine="cone"`` computes each coordinate move as described above: the response
+of the whole downstream cone by the layer recursion, every contact law in it, and
+the update of every force in it, so a step costs the size of the cone (``x4`` per
+doubling of the depth for a sweep).  ``engine="table"`` (the default wherever it
+applies, ``engine="auto"``: coordinate moves on a regular cyclic slab without holes
+whose every bead carries force) gives the same moves, exact chord and uniform draw
+on it, at a cost that depends on the depth only through cheap per-row bookkeeping
+(:func:`granlp.samplers._hitrun.table_sweep`):
+
+1. On such a slab the response of every contact law to a unit move of one bead's
+   ``u`` does not depend on the state and depends on the bead only through
+   ``(z - z0, (i - i0) mod width)``: it is tabulated once
+   (:func:`granlp.samplers._hitrun.response_tables`), with ``tail[d]``, the largest
+   change of any law ``d`` or more rows below a unit move.
+2. The piling is swept top to bottom in blocks of :data:`TABLE_BLOCK_ROWS` rows;
+   in a block, as many moves as it has beads, each on a bead of the block drawn
+   uniformly.  Forces are not updated move by move: the moves are logged, and a
+   row is brought up to date (the logged moves above it applied from the table)
+   only when a move needs it exactly.  At the end of the block the network is
+   recomputed from ``u`` from the block down (``O(width x rows below)`` once per
+   block), so rounding never accumulates.
+3. A move walks down its cone keeping the chord found so far, ``T = max(-tmin,
+   tmax)``.  A row is passed over in one comparison when the smallest law value it
+   had when last exact, minus what the block's logged moves can have taken off
+   since (``sum |t| x tail``), is at least ``T tail[z - z0]``: then no law of the row
+   can shorten the chord (each has ``g0 >= |g1| T``, the skip test of the cone
+   engine), so the chord is exactly the one the law-by-law walk of the whole cone
+   gives (a relative margin of ``1e-9`` covers rounding).  Other rows are brought up
+   to date and bounded law by law.
+
+Every move is thus an exact Gibbs step on a line of ``u``, with a bead chosen
+independently of the state; the blocks' fixed order makes the sweep a composition
+of such steps, which leaves the uniform law invariant (a systematic-scan
+Gibbs sampler).  The chains differ from the cone engine's (other order, other
+rounding) but sample the same law; the engine advances by whole sweeps (``thin``
+and ``burn_in`` are rounded up to whole sweeps), its chain state keeps ``u``
+(segments continue it bit for bit).  Pilings with per-contact angles, heaps, holes
+or unloaded beads use the cone engine (their response is state-independent but not
+translation-invariant); ``engine="table"`` there is refused.
+
 Each step is exact: the line is pushed through the homogeneous layer recursion
 (:mod:`granlp.samplers._hitrun`), and the forces are recomputed from ``p`` every
 ``refresh`` steps so rounding never accumulates.  Every stored network is verified
@@ -187,12 +229,16 @@ from . import _hitrun as H
 from .base import ChainSampler
 
 __all__ = ["UniformSampler", "ConvergenceWarning", "frictionless_p", "halfspaces", "free_parameters",
-           "DIRECTIONS", "STARTS", "DEFAULT_F_BINS", "DEFAULT_COMPENSATION"]
+           "DIRECTIONS", "STARTS", "ENGINES", "DEFAULT_F_BINS", "DEFAULT_COMPENSATION", "TABLE_BLOCK_ROWS"]
 
 #: Starting-point strategies (module docstring, "Start").
 STARTS = ("auto", "builder", "centre", "lp")
 #: Move types and their kernel codes (module docstring, "Moves").
 DIRECTIONS = {"hitrun": H.HITRUN, "coordinate": H.COORDINATE, "mixed": H.MIXED}
+#: How coordinate moves are computed (module docstring, "Engines").
+ENGINES = ("auto", "table", "cone")
+#: Rows per block of the tabulated engine (:func:`granlp.samplers._hitrun.table_sweep`).
+TABLE_BLOCK_ROWS = 1
 #: Default compensation ``lambda`` of the sheared coordinates ``u`` (``dp = du + lambda dC``).
 DEFAULT_COMPENSATION = 0.5 / TAN
 #: Bin edges of ``f`` whose occupation fractions are diagnosed (P(f) histogram).
@@ -333,17 +379,26 @@ class UniformSampler(ChainSampler):
     compensation : float
         Shear ``lambda`` of the coordinates (module docstring; default
         :data:`DEFAULT_COMPENSATION` ``= 1/(2 tan 60)``, 0: plain ``p``).
+    engine : {"auto", "table", "cone"}
+        How coordinate moves are computed (module docstring, "Engines"): ``"table"``
+        (tabulated response, far rows brought up to date only where they could
+        bound the chord; regular cyclic slabs whose every bead carries force; whole
+        sweeps), ``"cone"`` (the whole downstream cone at every move), ``"auto"``
+        (default: ``"table"`` wherever it applies).  The engine in use is
+        ``engine_used``.
     """
 
     name = "uniform"
 
     def __init__(self, problem, chains=4, thin=None, burn_in=None, direction="coordinate", scaling="layer",
                  start="auto", refresh=None, beads=None, f_bins=None, rhat_warn=1.01,
-                 compensation=DEFAULT_COMPENSATION):
+                 compensation=DEFAULT_COMPENSATION, engine="auto"):
         super().__init__(problem)
         self.compensation = float(compensation)
         if direction not in DIRECTIONS:
             raise InvalidParameterError(f"direction must be one of {tuple(DIRECTIONS)}, got {direction!r}")
+        if engine not in ENGINES:
+            raise InvalidParameterError(f"engine must be one of {ENGINES}, got {engine!r}")
         if scaling not in ("layer", "none"):
             raise InvalidParameterError(f"scaling must be 'layer' or 'none', got {scaling!r}")
         if start not in STARTS:
@@ -385,6 +440,20 @@ class UniformSampler(ChainSampler):
                         np.ascontiguousarray(g.upper_right), bool(g.cyclic),
                         np.ascontiguousarray(g.lid, dtype=float), float(g.weight),
                         H.bead_coefficients(problem))
+        self.engine = engine
+        table_ok = direction == "coordinate" and problem.regular and bool(g.cyclic) and bool(g.mask.all()) \
+            and bool(self._free.all())
+        if engine == "table" and not table_ok:
+            raise InvalidParameterError("engine='table' needs coordinate moves on a regular cyclic slab without "
+                                        "holes whose every bead carries force; use engine='cone' or 'auto'")
+        #: The engine in use: "table" or "cone" (``engine="auto"``: "table" wherever it applies).
+        self.engine_used = "table" if (engine == "table" or (engine == "auto" and table_ok)) else "cone"
+        self._tables = None
+        if self.engine_used == "table":
+            # the tabulated engine advances by whole sweeps and recomputes the network every block
+            self.thin = -(-self.thin // n) * n
+            self.burn_in = -(-self.burn_in // n) * n
+            self.refresh = n
         self.diagnostics = None
 
     def __getstate__(self):
@@ -414,7 +483,7 @@ class UniformSampler(ChainSampler):
         """
         thin, burn = (None, self._requested["burn_in"]) if self.adaptive else (self.thin, self.burn_in)
         return {"chains": self.chains, "thin": thin, "burn_in": burn, "direction": self.direction,
-                "compensation": self.compensation,
+                "compensation": self.compensation, "engine": self.engine,
                 "scaling": self.scaling, "start": self.start, "refresh": self.refresh,
                 "beads": self.beads, "f_bins": list(self.f_bins)}
 
@@ -433,6 +502,9 @@ class UniformSampler(ChainSampler):
                "an LP centre, or the first of these that is strictly inside (auto)", choices=STARTS),
         Option("compensation", float, DEFAULT_COMPENSATION, "shear lambda of the coordinates, dp = du + lambda dC "
                "(1/(2 tan 60) by default; 0: plain p)"),
+        Option("engine", str, "auto", "how coordinate moves are computed: response tables with the far rows "
+               "brought up to date only where they could bound the chord (table; regular cyclic slabs), the whole "
+               "downstream cone at every move (cone), or table wherever it applies (auto)", choices=ENGINES),
         Option("refresh", int, None, "steps between recomputations of the forces from p", unit="steps", low=1,
                none="10 x the number of beads", cli=False),
         Option("rhat_warn", float, 1.01, "largest R-hat without a warning", low=1.0, cli=False),
@@ -735,6 +807,8 @@ class UniformSampler(ChainSampler):
             The stored ``p``.
         """
         self._warm()
+        if self.engine_used == "table":
+            return self._advance_table(state, n_burn, n_keep)
         mask, ul, ur, cyclic, lid, w, coef = self._static
         bz, bi = np.nonzero(self._free)
         bz = np.ascontiguousarray(bz, dtype=np.int64)
@@ -749,6 +823,39 @@ class UniformSampler(ChainSampler):
                             DIRECTIONS[self.direction], state["rng"], p, int(n_burn), int(n_keep), self.thin,
                             self.refresh, out)
         steps = int(n_burn) + int(n_keep) * self.thin
+        state["step"] += steps
+        cost = state["cost"]
+        cost["steps"] += steps
+        cost["stuck_steps"] += int(stuck)
+        cost["seconds"] += time.perf_counter() - t0
+        cost["cpu_seconds"] += time.process_time() - c0
+        return out
+
+    def _advance_table(self, state, n_burn, n_keep):
+        """:meth:`advance` with the tabulated engine (whole sweeps; the state keeps its ``u``)."""
+        mask, ul, ur, cyclic, lid, w, _ = self._static
+        coef = H.bead_coefficients(self.problem, compact=True)
+        D = mask.shape[0]
+        N = max(self.problem.n_beads, 1)
+        lam = self.compensation
+        if self._tables is None:
+            bz, bi = (np.ascontiguousarray(a, dtype=np.int64) for a in np.nonzero(self._free))
+            rows = np.r_[np.arange(0, D, TABLE_BLOCK_ROWS), D].astype(np.int64)
+            first = np.searchsorted(bz, rows).astype(np.int64)
+            self._tables = (H.response_tables(mask, ul, ur, coef, lam), (rows, first, bz, bi))
+        tables, blocks = self._tables
+        u = state.get("u")
+        if u is None:
+            u = np.zeros(mask.shape)
+            H.sheared_of_p(mask, ul, ur, lid, w, coef, lam, np.ascontiguousarray(state["x"], dtype=float), u)
+        nb_sweeps, thin = -(-int(n_burn) // N), self.thin // N
+        out = np.zeros((int(n_keep),) + mask.shape)
+        t0, c0 = time.perf_counter(), time.process_time()
+        stuck, p = H.table_chain((mask, ul, ur, bool(cyclic), lid, w), coef, tables, blocks, lam, state["rng"], u,
+                                 (nb_sweeps, int(n_keep), thin), out)
+        steps = (nb_sweeps + int(n_keep) * thin) * N
+        state["u"] = u
+        state["x"] = p
         state["step"] += steps
         cost = state["cost"]
         cost["steps"] += steps
@@ -781,10 +888,13 @@ class UniformSampler(ChainSampler):
 
         g = slab(2, 2) if kind == "regular" else slab(2, 2, disorder=1.0, disorder_seed=0)
         tiny = UniformSampler(Problem.create(g, 0.3), chains=1, thin=2, burn_in=0, direction="mixed",
-                              start="centre")
+                              start="centre", engine="cone")
         for d in DIRECTIONS:
             tiny.direction = d
             tiny._chain(np.random.SeedSequence(0), 1)
+        if kind == "regular":
+            UniformSampler(Problem.create(g, 0.3), chains=1, thin=4, burn_in=0, start="centre",
+                           engine="table")._chain(np.random.SeedSequence(0), 1)
 
     # -- diagnostics ----------------------------------------------------------------
     def traces(self, nets):
@@ -836,7 +946,8 @@ class UniformSampler(ChainSampler):
         chains, per = first.shape
         cpu = cost.get("cpu_seconds", 0.0)
         steps = cost.get("steps", 0)
-        d = {"chains": chains, "per_chain": per, "steps": steps, "seconds": cost.get("seconds", 0.0),
+        d = {"chains": chains, "per_chain": per, "engine": self.engine_used, "steps": steps,
+             "seconds": cost.get("seconds", 0.0),
              "cpu_seconds": cpu, "steps_per_second": steps / cpu if cpu > 0 else math.inf,
              "stuck_steps": cost.get("stuck_steps", 0)}
         if starts is not None:

@@ -1,0 +1,179 @@
+"""The tabulated engine of the uniform sampler's coordinate moves (``engine="table"``).
+
+- the far-field certificate only skips rows that cannot shorten the chord: with it
+  and with every row bounded law by law, the chains are equal bit for bit;
+- the tabulated response is the layer recursion's (the cone engine's) response;
+- the chains are exactly uniform: tiny pilings against exact rejection samples of the
+  polytope, and a 15 x 50 slab against the cone engine (two-sample KS, fixed seeds);
+- segments of a chain continue it bit for bit; unsupported pilings fall back to the
+  cone engine (``auto``) or are refused (``table``) with one clear line.
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from granlp import Problem, check, heap, slab
+from granlp.errors import InvalidParameterError
+from granlp.samplers import _hitrun as H
+from granlp.samplers.uniform import ConvergenceWarning, UniformSampler, free_parameters
+
+ALPHA = 1e-3
+
+
+def _quiet_run(sampler, count, seed):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        return sampler.run(count, seed=seed)
+
+
+def _chain(pr, tail=None, sweeps=3, seed=2):
+    s = UniformSampler(pr, chains=1, engine="table")
+    st = s.start_chain(np.random.SeedSequence(1))
+    s.advance(st, 0, 0)  # builds the tables
+    (G, t), blocks = s._tables
+    mask, ul, ur, cyclic, lid, w, coef = s._static
+    u = st["u"].copy()
+    out = np.zeros((sweeps,) + mask.shape)
+    H.table_chain((mask, ul, ur, True, lid, w), coef, (G, t if tail is None else tail), blocks,
+                  s.compensation, np.random.default_rng(seed), u, (0, sweeps, 1), out)
+    return out, s
+
+
+def test_certificate_skips_only_rows_that_cannot_bound_the_chord():
+    # an infinite tail bound makes the certificate fail everywhere: every row of every
+    # cone is brought up to date and bounded law by law, and the chain is the same
+    pr = Problem.create(slab(15, 60), 0.4)
+    fast, s = _chain(pr)
+    (G, tail), _ = s._tables
+    slow, _ = _chain(pr, tail=np.full_like(tail, np.inf))
+    assert np.array_equal(fast, slow)
+    assert not np.array_equal(fast[0], fast[-1])
+
+
+def test_tabulated_response_is_the_layer_recursion():
+    # the change of the forces after a move of u at (z0, i0) by the cone engine's
+    # kernel (on a state with huge slacks, so that t is large), divided by t, is the table
+    pr = Problem.create(slab(7, 20), 0.4)
+    s = UniformSampler(pr, engine="cone")
+    mask, ul, ur, cyclic, lid, w, coef = s._static
+    G, tail = H.response_tables(mask, ul, ur, coef, s.compensation)
+    D, W = mask.shape
+    a1, b1, a2, b2 = coef
+    for z0, i0 in [(0, 0), (3, 5), (11, 2)]:
+        f = [np.zeros((D, W)) for _ in range(5)]
+        d = [np.zeros((D, W)) for _ in range(5)]
+        f[1][:] = f[2][:] = 1e6
+        f[3][:] = 0.5 * (a1 + b1) * 1e6
+        f[4][:] = 0.5 * (a2 + b2) * 1e6
+        before = [x.copy() for x in f]
+        H.coordinate_step(mask, ul, ur, True, coef, s.compensation, z0, i0, np.random.default_rng(z0), tuple(f), tuple(d))
+        t = f[0][z0, i0]
+        assert abs(t) > 1.0
+        dq1, dq2, ds1, ds2 = ((f[k] - before[k]) / t for k in (1, 2, 3, 4))
+        law = np.stack([ds1 - a1 * dq1, b1 * dq1 - ds1, ds2 - a2 * dq2, b2 * dq2 - ds2, dq1, dq2], axis=-1)
+        for z in range(z0, D):
+            row = G[z - z0].reshape(2 * W, 6)[W - i0:2 * W - i0]
+            np.testing.assert_allclose(law[z], row, rtol=0, atol=1e-6)
+        assert np.all(law[:z0] == 0)
+    assert np.all(np.diff(tail) <= 0) and tail[0] > 0
+
+
+def _rejection(problem, n, seed):
+    from scipy import optimize
+
+    from granlp.samplers.uniform import halfspaces
+
+    A, b = halfspaces(problem)
+    N = A.shape[1]
+    lo, hi = np.empty(N), np.empty(N)
+    for k in range(N):
+        c = np.zeros(N)
+        c[k] = 1.0
+        lo[k] = optimize.linprog(c, A_ub=A, b_ub=b, bounds=(None, None)).fun
+        hi[k] = -optimize.linprog(-c, A_ub=A, b_ub=b, bounds=(None, None)).fun
+    rng = np.random.default_rng(seed)
+    out = []
+    while sum(len(o) for o in out) < n:
+        x = lo + (hi - lo) * rng.random((20000, N))
+        out.append(x[np.all(x @ A.T <= b, axis=1)])
+    return np.concatenate(out)[:n]
+
+
+@pytest.mark.parametrize("shape,mu", [((2, 3), 0.4), ((3, 3), 0.3), ((3, 4), 0.5)])
+def test_tiny_pilings_match_rejection_sampling(shape, mu):
+    # every p marginal and the bottom layer's charges against exact rejection samples
+    # of the polytope (two-sample chi-square on 8 quantile bins)
+    pr = Problem.create(slab(*shape), mu)
+    s = UniformSampler(pr, chains=4, thin=10 * pr.n_beads, burn_in=100 * pr.n_beads, engine="table")
+    nets = _quiet_run(s, 4000, seed=5)
+    assert s.diagnostics["engine"] == "table"
+    p = free_parameters(nets)[:, pr.geometry.mask]
+    ref = _rejection(pr, 4000, seed=6)
+    # the bottom layer's charges of the first 1000 reference draws, through p -> forces
+    charge_ref = np.stack([sum(s.forces(x.reshape(pr.geometry.mask.shape))[:2])[-1] for x in ref[:1000]])
+    samples = [(p[:, k], ref[:, k]) for k in range(p.shape[1])]
+    samples += [(nets.charge[:, -1, i], charge_ref[:, i]) for i in range(shape[0])]
+    for a, b in samples:
+        edges = np.quantile(b, np.linspace(0, 1, 9))
+        edges[0], edges[-1] = -np.inf, np.inf
+        table = np.stack([np.histogram(a, edges)[0], np.histogram(b, edges)[0]])
+        assert stats.chi2_contingency(table)[1] > ALPHA
+
+
+@pytest.mark.slow
+def test_same_marginals_as_the_cone_engine_at_15x50():
+    # two-sample KS of the bottom-layer charges and of the bottom half's f, thinned to
+    # nearly independent draws (about one per 30 sweeps, the measured autocorrelation)
+    pr = Problem.create(slab(15, 50), 0.4)
+    N = pr.n_beads
+    runs = {}
+    for engine in ("table", "cone"):
+        s = UniformSampler(pr, chains=4, thin=30 * N, burn_in=600 * N, engine=engine)
+        nets = _quiet_run(s, 200, seed=21)
+        assert check(nets).ok
+        runs[engine] = nets
+    for i in (0, 7):
+        a, b = (runs[e].charge[:, -1, i] for e in ("table", "cone"))
+        assert stats.ks_2samp(a, b).pvalue > ALPHA
+    a, b = (runs[e].f[:, 25:].ravel() for e in ("table", "cone"))
+    assert stats.ks_2samp(a[::15], b[::15]).pvalue > ALPHA
+
+
+def test_segments_continue_the_chain_bit_for_bit():
+    pr = Problem.create(slab(6, 10), 0.4)
+    s = UniformSampler(pr, chains=2, thin=60, burn_in=120, engine="table")
+    assert s.refresh == pr.n_beads
+    plan = s.schedule(0, 9, pieces=5)
+    assert len(plan) > 1 and sum(nb for nb, _ in plan) == 120 and sum(nk for _, nk in plan) == 9
+    whole = s.start_chain(np.random.SeedSequence(5))
+    one = s.advance(whole, 120, 9)
+    st = s.start_chain(np.random.SeedSequence(5))
+    parts = [s.advance(st, nb, nk) for nb, nk in plan]
+    assert np.array_equal(np.concatenate(parts), one)
+    assert st["step"] == whole["step"] == 120 + 9 * 60
+
+
+def test_engine_choice_and_refusal():
+    regular = Problem.create(slab(6, 10), 0.4)
+    assert UniformSampler(regular).engine_used == "table"
+    assert UniformSampler(regular, direction="mixed").engine_used == "cone"
+    s = UniformSampler(regular, thin=7, burn_in=13, engine="table")  # whole sweeps
+    assert (s.thin, s.burn_in) == (60, 60)
+    for pr in (Problem.create(heap(9), 0.4), Problem.create(slab(6, 10, disorder=3.0, disorder_seed=1), 0.4)):
+        assert UniformSampler(pr).engine_used == "cone"
+        with pytest.raises(InvalidParameterError, match="engine='table' needs"):
+            UniformSampler(pr, engine="table")
+    with pytest.raises(InvalidParameterError, match="engine must be one of"):
+        UniformSampler(regular, engine="fast")
+
+
+def test_adaptive_schedule_with_the_table_engine():
+    pr = Problem.create(slab(6, 10), 0.4)
+    s = UniformSampler(pr, chains=2)
+    nets = _quiet_run(s, 40, seed=3)
+    tuned = s.diagnostics["tuned"]
+    assert tuned["thin"] % pr.n_beads == 0 and tuned["burn_in"] % pr.n_beads == 0 and tuned["thin"] > 0
+    assert check(nets).ok and s.diagnostics["engine"] == "table"
