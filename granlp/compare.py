@@ -278,7 +278,10 @@ def compare(problem, counts=None, seed=0, options=None, progress=False, quick=Fa
         Sampler name -> networks (default :data:`DEFAULT_COUNTS`).  A sampler that
         is not available in this version of granlp is skipped with a note.
     seed : int
-        Root seed; sampler ``k`` uses ``SeedSequence(seed).spawn(len(counts))[k]``.
+        Root seed.  The sampler at position ``k`` of :data:`DEFAULT_COUNTS`
+        (sequential, exact, lp-vertex, uniform, qmodel; other names after them, in
+        the order given) draws from ``SeedSequence(seed).spawn(k + 1)[k]``,
+        whatever subset is run: a sampler's row is the same alone or with the others.
     options : dict, optional
         Sampler name -> keyword arguments of its constructor (default
         :func:`default_options`).
@@ -314,7 +317,9 @@ def compare(problem, counts=None, seed=0, options=None, progress=False, quick=Fa
     """
     counts = dict(DEFAULT_COUNTS if counts is None else counts)
     options = default_options(problem, quick) if options is None else options
-    seeds = np.random.SeedSequence(seed).spawn(len(counts))
+    order = list(DEFAULT_COUNTS) + [name for name in counts if name not in DEFAULT_COUNTS]
+    children = np.random.SeedSequence(seed).spawn(len(order))
+    seeds = [children[order.index(name)] for name in counts]
     rows, observables, notes, diagnostics, runs = [], {}, [], {}, []
     date = datetime.datetime.now(datetime.timezone.utc)
     T0, C0 = time.perf_counter(), time.process_time()
@@ -384,7 +389,8 @@ def _provenance_items(prov):
     """``(label, text)`` pairs of the provenance, in the report's order."""
     items = [("granlp", str(prov.get("granlp", "?"))),
              ("command", str(prov.get("command", "?"))),
-             ("root seed", f"{prov.get('seed')} (sampler k draws from SeedSequence(seed).spawn(n)[k]; "
+             ("root seed", f"{prov.get('seed')} (the k-th sampler of sequential, exact, lp-vertex, uniform, qmodel "
+                           "draws from SeedSequence(seed).spawn(k + 1)[k], alone or with the others; "
                            "each sampler's seed, options and times in the table below)")]
     items += [("total time", f"{prov.get('wall_seconds', float('nan')):.1f} s wall, "
                              f"{prov.get('cpu_seconds', float('nan')):.1f} s CPU"),

@@ -54,6 +54,9 @@ def test_compare_resumes_from_its_checkpoints(tmp_path):
     assert [r["networks"] for r in again.provenance["samplers"]] == [30, 30]
     with_pool = compare(pb, counts={"sequential": 30}, seed=5, workers=2)
     assert strip(with_pool.rows) == strip(plain.rows)[:1]
+    # a sampler's stream does not depend on the others run with it
+    alone = compare(pb, counts={"qmodel": 30}, seed=5)
+    assert strip(alone.rows) == strip(plain.rows)[1:]
 
 
 def test_compare_cli_sizes(tmp_path, capsys):
@@ -90,7 +93,7 @@ def test_compare_report_provenance_and_same_content(tmp_path):
 
     text = _html.unescape(text)
     prov = res.provenance
-    for must in ("granlp", gl.__version__, "granlp compare --test", "root seed", "spawn_key=(1,)",
+    for must in ("granlp", gl.__version__, "granlp compare --test", "root seed", "spawn_key=(3,)",
                  "thin=60", "burn_in=60", "s wall", "s CPU", prov["date"], prov["platform"],
                  "delete-one-group jackknife", res.title, verdict["verdict"]):
         assert must in md, must
