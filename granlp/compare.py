@@ -42,6 +42,7 @@ import numpy as np
 
 from ._atomic import atomic_savefig, atomic_write_text
 from ._version import __version__
+from .diagnostics import convergence_verdict
 from .ensemble import run_ensemble
 from .observables import ChargeDistribution, CollectionProfile, ContactStatus, StressField
 from .samplers import get_sampler
@@ -118,37 +119,31 @@ def describe_problem(problem):
 
 
 def chain_verdict(diagnostics, rhat_max=RHAT_CONVERGED, networks=None):
-    """One readable line saying whether a set of Markov chains converged.
+    """Deprecated: :func:`granlp.diagnostics.convergence_verdict` makes the line.
 
     Parameters
     ----------
     diagnostics : dict
-        A chain sampler's diagnostics (``max_rhat``, ``min_ess_bulk``, ``chains``).
+        A chain sampler's diagnostics.
     rhat_max : float
-        Largest split R-hat accepted as converged (default 1.01).
+        Largest split R-hat accepted as converged.
     networks : int, optional
-        Stored networks, quoted with the effective sample size.
+        Ignored (the diagnostics hold ``chains`` and ``per_chain``).
 
     Returns
     -------
     converged : bool or None
-        None when the chains are too short to be diagnosed.
+        None when the chains could not be diagnosed.
     line : str
-        For example ``"converged (largest R-hat 1.003 <= 1.01, smallest bulk ESS
-        704 of 2000 networks, 4 chains)"``.
+        :func:`granlp.diagnostics.convergence_verdict` of ``diagnostics``.
     """
-    rhat = diagnostics.get("max_rhat", float("nan"))
-    ess = diagnostics.get("min_ess_bulk", float("nan"))
-    chains = diagnostics.get("chains")
-    of = f" of {networks} networks" if networks is not None else ""
-    ch = f", {chains} chains" if chains is not None else ""
-    if rhat != rhat:
-        return None, f"not diagnosed ({diagnostics.get('note', 'no R-hat available')}){ch}"
-    if rhat <= rhat_max:
-        return True, f"converged (largest R-hat {rhat:.3f} <= {rhat_max:g}, smallest bulk ESS {ess:.0f}{of}{ch})"
-    return False, (f"NOT converged (largest R-hat {rhat:.3f} > {rhat_max:g}, smallest bulk ESS {ess:.0f}{of}{ch}): "
-                   "its row is not yet a sample of the uniform measure; longer chains "
-                   "(burn-in, thinning, count) are needed")
+    warnings.warn("granlp.compare.chain_verdict is deprecated: use granlp.diagnostics.convergence_verdict",
+                  DeprecationWarning, stacklevel=2)
+    d = dict(diagnostics)
+    if "max_rhat" in d:
+        d.setdefault("rhat_max", rhat_max)
+        d["converged"] = bool(d["max_rhat"] == d["max_rhat"] and d["max_rhat"] <= d["rhat_max"])
+    return (d["converged"] if "max_rhat" in d else None), convergence_verdict(d, label="chains")
 
 
 class ComparisonResult:
@@ -340,10 +335,13 @@ def compare(problem, counts=None, seed=0, options=None, progress=False, quick=Fa
         observables[name] = obs
         diag = res.diagnostics
         if isinstance(diag, dict) and ("max_rhat" in diag or "note" in diag):
-            ok, line = chain_verdict(diag, getattr(sampler, "rhat_warn", RHAT_CONVERGED), got)
+            ok = bool(diag.get("converged")) if "max_rhat" in diag else None
+            line = convergence_verdict(diag, label=f"{name} chains")
+            if ok is False:
+                line += f"; its row is not yet a sample of the {name} measure"
             diagnostics[name] = {"converged": ok, "verdict": line,
                                  **{k: diag[k] for k in ("max_rhat", "min_ess_bulk", "chains", "per_chain") if k in diag}}
-            notes.append(f"{name} chains: {line}.")
+            notes.append(f"{line}.")
         for w in caught:
             if getattr(w.category, "__name__", "") == "ConvergenceWarning" and name in diagnostics:
                 continue  # said by the verdict

@@ -83,7 +83,8 @@ def test_compare_report_provenance_and_same_content(tmp_path):
     res = _tiny_uniform_compare()
     assert res.title == "Sampler comparison: 6 x 10 slab, free surface, mu = 0.4, b = 0"
     verdict = res.diagnostics["uniform"]
-    assert verdict["converged"] in (True, False) and verdict["verdict"].startswith(("converged", "NOT converged"))
+    assert verdict["converged"] in (True, False)
+    assert verdict["verdict"].startswith(("uniform chains: converged", "uniform chains: NOT converged"))
     assert any(n.startswith("uniform chains: ") for n in res.notes)
     path = write_report(res, tmp_path)
     md = open(path, encoding="utf-8").read()
@@ -105,12 +106,20 @@ def test_compare_report_provenance_and_same_content(tmp_path):
 
 
 def test_chain_verdict_lines():
-    ok, line = chain_verdict({"max_rhat": 1.003, "min_ess_bulk": 704.0, "chains": 4}, networks=2000)
-    assert ok is True and line.startswith("converged (largest R-hat 1.003 <= 1.01, smallest bulk ESS 704 of 2000")
-    ok, line = chain_verdict({"max_rhat": 1.07, "min_ess_bulk": 40.0, "chains": 4})
-    assert ok is False and line.startswith("NOT converged (largest R-hat 1.070 > 1.01")
-    ok, line = chain_verdict({"note": "fewer than 4 networks per chain"})
-    assert ok is None and "not diagnosed" in line
+    """One line-maker for every verdict; the old compare.chain_verdict only wraps it."""
+    import pytest
+
+    from granlp.diagnostics import convergence_verdict
+
+    with pytest.warns(DeprecationWarning):
+        ok, line = chain_verdict({"max_rhat": 1.003, "min_ess_bulk": 704.0, "chains": 4, "per_chain": 500})
+    assert ok is True and line == "chains: converged (max R-hat 1.003, min bulk ESS 704 of 2000)"
+    with pytest.warns(DeprecationWarning):
+        ok, line = chain_verdict({"max_rhat": 1.07, "min_ess_bulk": 40.0, "chains": 4})
+    assert ok is False and line.startswith("chains: NOT converged (max R-hat 1.070 > 1.01")
+    with pytest.warns(DeprecationWarning):
+        ok, line = chain_verdict({"note": "fewer than 4 networks per chain"})
+    assert ok is None and line == convergence_verdict({"note": "fewer than 4 networks per chain"})
 
 
 def test_describe_problem():
