@@ -23,7 +23,10 @@ ax : matplotlib.axes.Axes, optional
     Passed to :meth:`matplotlib.axes.Axes.errorbar`.
 
 %(axes_returns)s""",
-    "plot_returns": """\
+    "plain_plot": """\
+Parameters
+----------
+%(ax)s
 **kwargs
     Passed to the matplotlib plotting call (``label``, ``color``, ...).
 
@@ -40,10 +43,6 @@ seed : int, sequence of int, SeedSequence, Generator or None
 groups : int
     Number of jackknife groups (default 20): network ``k`` of an ensemble goes to
     group ``k % groups``, and errors are delete-one-group jackknife errors.""",
-    "seed_parameters": """\
-Parameters
-----------
-%(seed)s""",
     "run_parameters": """\
 Parameters
 ----------
@@ -130,6 +129,20 @@ Parameters
 rng : numpy.random.Generator
     The network's random stream.""",
 }
+
+
+
+def _parameters(*lines):
+    """A numpydoc Parameters section made of the given lines (entries or text)."""
+    return "Parameters\n----------\n" + "\n".join(lines)
+
+
+# Parameters sections that are only a header around other entries
+ENTRIES.update({
+    "seed_parameters": _parameters("%(seed)s"),
+    "point_tol_parameters": _parameters("%(point_tol)s"),
+    "errorbar_plot": _parameters("%(ax)s", "%(errorbar_returns)s"),
+})
 
 
 def _fill(doc):

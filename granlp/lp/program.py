@@ -522,9 +522,7 @@ class LinearProgram:
     def count_active(self, x, tol):
         """Active contact constraints and open contacts at ``x`` (relative ``tol`` of ``<C(z)>``).
 
-        Parameters
-        ----------
-        %(point_tol)s
+        %(point_tol_parameters)s
 
         Returns
         -------
@@ -532,29 +530,26 @@ class LinearProgram:
             Coulomb-edge rows at their limit (``u_e = 0``; an open contact counts its
             two edges) and contacts with ``q = 0``.
         """
+        at_edge, X, m = self._at_edge(x, tol)
+        n_active = int(at_edge.sum()) if self.problem.law.mu > 0 else 4 * self.formulation.n_beads
+        return n_active, int((X[:, :2] <= tol * m).sum())
+
+    def _at_edge(self, x, tol):
+        """Which edge weights of ``x`` are at most ``tol <C(z)>``, shape (N, 4), with
+        ``x`` per bead, shape (N, 4), and each bead's ``<C(z)>``, shape (N, 1)."""
         F = self.formulation
         X = x.reshape(-1, 4)
-        u = edge_weights(F.slopes, X)
         m = F.layer_mean[F.bead_z][:, None]
-        if self.problem.law.mu > 0:
-            n_active = int((u <= tol * m).sum())
-        else:
-            n_active = 4 * F.n_beads
-        n_open = int((X[:, :2] <= tol * m).sum())
-        return n_active, n_open
+        return edge_weights(F.slopes, X) <= tol * m, X, m
 
     def active_signature(self, x, tol):
         """Hashable signature of the active set at ``x`` (to spot duplicate vertices).
 
-        Parameters
-        ----------
-        %(point_tol)s
+        %(point_tol_parameters)s
 
         Returns
         -------
         bytes
             Equal for two points with the same active edges.
         """
-        F = self.formulation
-        u = edge_weights(F.slopes, x.reshape(-1, 4))
-        return np.packbits(u <= tol * F.layer_mean[F.bead_z][:, None]).tobytes()
+        return np.packbits(self._at_edge(x, tol)[0]).tobytes()

@@ -461,10 +461,7 @@ class ChargeFluctuations(Observable):
     def plot(self, ax=None, **kwargs):
         """``sigma_f`` against the depth ``z`` (layers); returns the Axes.
 
-        Parameters
-        ----------
-        %(ax)s
-        %(errorbar_returns)s
+        %(errorbar_plot)s
         """
         ax = _axes(ax)
         s, e = self.sigma_f()

@@ -139,10 +139,7 @@ class HeapBaseCharge(Observable):
     def plot(self, ax=None, **kwargs):
         """Mean floor charge against the position (Fig. 13); returns the Axes.
 
-        Parameters
-        ----------
-        %(ax)s
-        %(plot_returns)s
+        %(plain_plot)s
         """
         ax = _axes(ax)
         x = self.x()

@@ -21,13 +21,15 @@ from typing import Optional, Protocol
 
 import numpy as np
 
+from ..result import STATUSES
+
 __all__ = ["RawSolution", "Backend", "BACKENDS", "RAW_STATUSES", "make_backend", "stale"]
 
 #: Backend names accepted by :class:`~granlp.lp.LinearProgram`.
 BACKENDS = ("highs", "clarabel", "cvxpy")
 
-#: Values of :attr:`RawSolution.status`.
-RAW_STATUSES = ("optimal", "infeasible", "unbounded", "error")
+#: Values of :attr:`RawSolution.status`: those of an :class:`~granlp.lp.LPResult`.
+RAW_STATUSES = STATUSES
 
 
 @dataclass
