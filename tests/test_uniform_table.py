@@ -33,11 +33,11 @@ def _chain(pr, tail=None, sweeps=3, seed=2):
     s = UniformSampler(pr, chains=1, engine="table")
     st = s.start_chain(np.random.SeedSequence(1))
     s.advance(st, 0, 0)  # builds the tables
-    (G, t), blocks = s._tables
+    (G, t, gb), blocks = s._tables
     mask, ul, ur, cyclic, lid, w, coef = s._static
     u = st["u"].copy()
     out = np.zeros((sweeps,) + mask.shape)
-    H.table_chain((mask, ul, ur, True, lid, w), coef, (G, t if tail is None else tail), blocks,
+    H.table_chain((mask, ul, ur, True, lid, w), coef, (G, t if tail is None else tail, gb), blocks,
                   s.compensation, np.random.default_rng(seed), u, (0, sweeps, 1), out)
     return out, s
 
@@ -47,7 +47,7 @@ def test_certificate_skips_only_rows_that_cannot_bound_the_chord():
     # cone is brought up to date and bounded law by law, and the chain is the same
     pr = Problem.create(slab(15, 60), 0.4)
     fast, s = _chain(pr)
-    (G, tail), _ = s._tables
+    (G, tail, _), _ = s._tables
     slow, _ = _chain(pr, tail=np.full_like(tail, np.inf))
     assert np.array_equal(fast, slow)
     assert not np.array_equal(fast[0], fast[-1])
@@ -59,7 +59,7 @@ def test_tabulated_response_is_the_layer_recursion():
     pr = Problem.create(slab(7, 20), 0.4)
     s = UniformSampler(pr, engine="cone")
     mask, ul, ur, cyclic, lid, w, coef = s._static
-    G, tail = H.response_tables(mask, ul, ur, coef, s.compensation)
+    G, tail, _ = H.response_tables(mask, ul, ur, coef, s.compensation)
     D, W = mask.shape
     a1, b1, a2, b2 = coef
     for z0, i0 in [(0, 0), (3, 5), (11, 2)]:

@@ -547,6 +547,9 @@ def response_tables(mask, ul, ur, coef, lam):
     tail : float array (depth,)
         ``tail[dz] = max |G[dz']|`` over ``dz' >= dz``: a bound on the change of any
         law ``dz`` or more rows below a unit move.
+    bead : float array (depth, 2 width)
+        ``bead[dz, width + c]`` (doubled as ``G``): the largest change of the six laws of
+        the bead ``dz`` rows below and ``c`` columns to the right of the moved bead.
     """
     D, W = mask.shape
     u = np.zeros((D, W))
@@ -558,7 +561,8 @@ def response_tables(mask, ul, ur, coef, lam):
     law = np.stack([e1 - a1 * d1, b1 * d1 - e1, e2 - a2 * d2, b2 * d2 - e2, d1, d2], axis=-1)  # (D, W, 6)
     G = np.ascontiguousarray(np.concatenate([law, law], axis=1).reshape(D, 2 * W * N_LAW))
     tail = np.maximum.accumulate(np.abs(law).reshape(D, -1).max(axis=1)[::-1])[::-1]
-    return G, np.ascontiguousarray(tail)
+    bead = np.abs(law).max(axis=2)
+    return G, np.ascontiguousarray(tail), np.ascontiguousarray(np.concatenate([bead, bead], axis=1))
 
 
 @numba.njit(cache=True)
@@ -589,8 +593,8 @@ def sheared_of_p(mask, ul, ur, lid, w, coef, lam, p, u):
 
 
 @numba.njit(cache=True)
-def law_slacks(coef, f, z_from, S, mrow):
-    """The law rows of every bead of rows ``z_from`` and below, ``S[z, N_LAW i + k]``, and their row minima."""
+def law_slacks(coef, f, z_from, S, mbead, mrow):
+    """The law rows of every bead of rows ``z_from`` and below, ``S[z, N_LAW i + k]``, their bead and row minima."""
     _, q1, q2, s1, s2 = f
     D, W = q1.shape
     a1, b1, a2, b2 = coef[0], coef[1], coef[2], coef[3]
@@ -599,125 +603,135 @@ def law_slacks(coef, f, z_from, S, mrow):
         for i in range(W):
             x1, x2, y1, y2 = q1[z, i], q2[z, i], s1[z, i], s2[z, i]
             g = (y1 - a1 * x1, b1 * x1 - y1, y2 - a2 * x2, b2 * x2 - y2, x1, x2)
+            mb = math.inf
             for k in range(N_LAW):
                 S[z, N_LAW * i + k] = g[k]
-                m = min(m, g[k])
+                mb = min(mb, g[k])
+            mbead[z, i] = mb
+            m = min(m, mb)
         mrow[z] = m
 
 
 @numba.njit(cache=True)
-def _sync_row(G, z, S, lz, li, lt, start, stop, W):
-    # apply the logged moves start .. stop-1 that reach row z (row z >= their row); returns the row minimum
-    nl = N_LAW * W
-    s = S[z]
+def _sync_bead(G, z, i, S, lz, li, lt, start, stop, W):
+    # apply the logged moves start .. stop-1 (all at rows <= z) to bead (z, i); returns its smallest law value
+    b = N_LAW * i
+    x0, x1, x2, x3, x4, x5 = S[z, b], S[z, b + 1], S[z, b + 2], S[z, b + 3], S[z, b + 4], S[z, b + 5]
     for k in range(start, stop):
-        z0 = lz[k]
-        if z0 > z:
-            continue
-        o = N_LAW * (W - li[k])
         t = lt[k]
-        g = G[z - z0]
-        for j in range(nl):
-            s[j] += t * g[o + j]
-    m = math.inf
-    for j in range(nl):
-        m = min(m, s[j])
-    return m
+        g = G[z - lz[k]]
+        o = N_LAW * (W - li[k]) + b
+        x0 += t * g[o]
+        x1 += t * g[o + 1]
+        x2 += t * g[o + 2]
+        x3 += t * g[o + 3]
+        x4 += t * g[o + 4]
+        x5 += t * g[o + 5]
+    S[z, b], S[z, b + 1], S[z, b + 2], S[z, b + 3], S[z, b + 4], S[z, b + 5] = x0, x1, x2, x3, x4, x5
+    return min(min(min(x0, x1), min(x2, x3)), min(x4, x5))
 
 
 @numba.njit(cache=True)
 def table_sweep(grid, coef, tables, blocks, lam, rng, u, f, work):
-    """One sweep of exact coordinate moves over a regular cyclic slab, block by block; returns the stuck moves.
+    """One sweep of exact coordinate moves over a regular cyclic slab, row by row; returns the stuck moves.
 
-    The piling is cut into blocks of rows (``blocks = (rows, first, bz, bi)``:
-    block ``k`` is rows ``rows[k] .. rows[k+1] - 1``, its beads ``(bz[j], bi[j])``
-    for ``first[k] <= j < first[k+1]``), visited top to bottom.  In a block
-    ``[a, b)`` with ``m`` beads: ``m`` coordinate hit-and-run moves, each on a bead
-    of the block drawn uniformly, each on the exact chord of the line in the whole
-    polytope; then the network is recomputed from ``u`` from row ``a`` down
-    (:func:`forward_sheared`), exact again.
+    ``blocks = (rows, first, bz, bi)``: the beads of row ``r`` are ``(bz[j], bi[j])``
+    for ``first[r] <= j < first[r+1]``; the rows are visited top to bottom, each with
+    as many coordinate moves as it has beads, each on one of its beads drawn
+    uniformly, each on the exact chord of the line in the whole polytope.  After
+    every group of rows ``rows[k] .. rows[k+1] - 1`` the network is recomputed from
+    ``u`` from the group down (:func:`forward_sheared`), exact again.
 
-    Within a block the forces are not updated move by move.  The moves are
-    logged (row, column, ``t``); the law rows ``S`` of a row are brought up to
-    date (the logged moves above it applied, ``S += t G``, :func:`_sync_row`) only
-    when a later move needs them exactly.  A move at ``(z0, i0)`` walks the rows
-    ``z >= z0`` of its cone, keeping the chord ``[tmin, tmax]`` found so far and
-    ``T = max(-tmin, tmax)``.  A row is passed over when it provably cannot
-    shorten the chord: its smallest law value when it was last exact, ``mex[z]``,
-    minus what the block's moves logged since then can have taken off,
-    ``(tsum - tsync[z]) tail[max(z - b + 1, 0)]`` (``tsum``: the sum of the
-    logged ``|t|``; every logged move is at a row ``<= b - 1``), is at least
-    ``T tail[z - z0]``, the most this move can take off over the chord.  Then
-    every law ``g0 + t g1`` of the row has ``g0 >= |g1| T``, the skip test of
-    :func:`_bead_bounds`, and the chord is the one the law-by-law walk of the
-    whole cone gives.  Otherwise the row is synchronised and bounded law by law.
-    ``t`` is then drawn uniformly on the chord, as in :func:`coordinate_step`.
+    Within a group the forces are not updated move by move.  The moves are logged
+    (row, column, ``t``); a bead's law values ``S`` are brought up to date (the
+    logged moves applied from the table, :func:`_sync_bead`) only when a move needs
+    them exactly.  A move at ``(z0, i0)`` walks the rows ``z >= z0`` of its cone,
+    keeping the chord ``[tmin, tmax]`` found so far and ``T = max(-tmin, tmax)``.
+    A bead whose smallest law value when last exact, minus what the moves logged
+    since then can have taken off (``(tsum - tsync) tail[max(z - r, 0)]``, ``tsum``
+    the sum of the logged ``|t|``, every logged move at a row ``<= r``, the row
+    being moved), is at least ``T`` times the largest change of its laws under a
+    unit move (``bead``), cannot shorten the chord: each of its laws ``g0 + t g1``
+    has ``g0 >= |g1| T``, the skip test of :func:`_bead_bounds`.  A row is passed
+    over in one comparison when the same holds with the row's smallest values and
+    ``tail[z - z0]``; otherwise its beads are tested one by one, and the others
+    brought up to date and bounded law by law.  So the chord is the one the
+    law-by-law walk of the whole cone gives.  ``t`` is then drawn uniformly on it,
+    as in :func:`coordinate_step`.
 
     ``u`` is the state, ``f = (p, q1, q2, s1, s2)`` its network (exact on entry
-    and on exit); ``work = (S, mex, tsync, applied, lz, li, lt)``, with ``S`` and
-    ``mex`` those of ``f`` on entry (:func:`law_slacks`).
+    and on exit); ``work = (S, mbead, mrow, tbead, trow, abead, lz, li, lt)``, with
+    ``S, mbead, mrow`` those of ``f`` on entry (:func:`law_slacks`).
     """
     mask, ul, ur, cyclic, lid, w = grid
-    G, tail = tables
+    G, tail, gbead = tables
     rows, first, bz, bi = blocks
-    S, mex, tsync, applied, lz, li, lt = work
+    S, mbead, mrow, tbead, trow, abead, lz, li, lt = work
     D, W = mask.shape
-    nl = N_LAW * W
     c1 = 1.0 + CERT_MARGIN
     stuck = 0
     for blk in range(rows.shape[0] - 1):
         a = rows[blk]
-        b = rows[blk + 1]
-        j0 = first[blk]
-        m = first[blk + 1] - j0
-        if m == 0:
-            continue
         nlog = 0
         tsum = 0.0
         for z in range(a, D):
-            applied[z] = 0
-            tsync[z] = 0.0
-        for _ in range(m):
-            j = j0 + int(rng.random() * m)
-            if j >= j0 + m:
-                j = j0 + m - 1
-            z0 = bz[j]
-            i0 = bi[j]
-            o = N_LAW * (W - i0)
-            tmin = -math.inf
-            tmax = math.inf
-            T = math.inf
-            for z in range(z0, D):
-                dz = z - z0
-                dd = z - b + 1
-                if dd < 0:
-                    dd = 0
-                if mex[z] - (tsum - tsync[z]) * tail[dd] * c1 >= T * tail[dz] * c1:
+            trow[z] = 0.0
+            for i in range(W):
+                abead[z, i] = 0
+                tbead[z, i] = 0.0
+        for r in range(a, rows[blk + 1]):
+            j0 = first[r]
+            m = first[r + 1] - j0
+            for _ in range(m):
+                j = j0 + int(rng.random() * m)
+                if j >= j0 + m:
+                    j = j0 + m - 1
+                z0 = bz[j]
+                i0 = bi[j]
+                o = W - i0
+                tmin = -math.inf
+                tmax = math.inf
+                T = math.inf
+                for z in range(z0, D):
+                    dz = z - z0
+                    dd = z - r
+                    if dd < 0:
+                        dd = 0
+                    if mrow[z] - (tsum - trow[z]) * tail[dd] * c1 >= T * tail[dz] * c1:
+                        continue
+                    grow = G[dz]
+                    gb = gbead[dz]
+                    mr = math.inf
+                    tr = math.inf
+                    for i in range(W):
+                        if not (mbead[z, i] - (tsum - tbead[z, i]) * tail[dd] * c1 >= T * gb[o + i] * c1):
+                            if abead[z, i] < nlog:
+                                mbead[z, i] = _sync_bead(G, z, i, S, lz, li, lt, abead[z, i], nlog, W)
+                                abead[z, i] = nlog
+                                tbead[z, i] = tsum
+                            base = N_LAW * i
+                            for k in range(N_LAW):
+                                g0 = S[z, base + k]
+                                g1 = grow[N_LAW * o + base + k]
+                                if g0 < abs(g1) * T:
+                                    tmin, tmax = _bound(g0, g1, tmin, tmax)
+                                    T = tmax if tmax > -tmin else -tmin
+                        mr = min(mr, mbead[z, i])
+                        tr = min(tr, tbead[z, i])
+                    mrow[z] = mr
+                    trow[z] = tr
+                if not (tmax > tmin and math.isfinite(tmax - tmin)):
+                    stuck += 1
                     continue
-                if applied[z] < nlog:
-                    mex[z] = _sync_row(G, z, S, lz, li, lt, applied[z], nlog, W)
-                    applied[z] = nlog
-                    tsync[z] = tsum
-                srow = S[z]
-                grow = G[dz]
-                for jj in range(nl):
-                    g0 = srow[jj]
-                    g1 = grow[o + jj]
-                    if g0 < abs(g1) * T:
-                        tmin, tmax = _bound(g0, g1, tmin, tmax)
-                        T = tmax if tmax > -tmin else -tmin
-            if not (tmax > tmin and math.isfinite(tmax - tmin)):
-                stuck += 1
-                continue
-            t = tmin + (tmax - tmin) * rng.random()
-            u[z0, i0] += t
-            lz[nlog] = z0
-            li[nlog] = i0
-            lt[nlog] = t
-            nlog += 1
-            tsum += abs(t)
+                t = tmin + (tmax - tmin) * rng.random()
+                u[z0, i0] += t
+                lz[nlog] = z0
+                li[nlog] = i0
+                lt[nlog] = t
+                nlog += 1
+                tsum += abs(t)
         forward_sheared(mask, ul, ur, lid, w, coef, lam, u, a, f)
-        law_slacks(coef, f, a, S, mex)
+        law_slacks(coef, f, a, S, mbead, mrow)
     return stuck
 
 
@@ -735,11 +749,12 @@ def table_chain(grid, coef, tables, blocks, lam, rng, u, counts, out_p):
     f = (np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)))
     mlog = 1
     for k in range(rows.shape[0] - 1):
-        mlog = max(mlog, first[k + 1] - first[k])
-    work = (np.zeros((D, N_LAW * W)), np.zeros(D), np.zeros(D), np.zeros(D, dtype=np.int64),
-            np.zeros(mlog, dtype=np.int64), np.zeros(mlog, dtype=np.int64), np.zeros(mlog))
+        mlog = max(mlog, first[rows[k + 1]] - first[rows[k]])
+    work = (np.zeros((D, N_LAW * W)), np.zeros((D, W)), np.zeros(D), np.zeros((D, W)), np.zeros(D),
+            np.zeros((D, W), dtype=np.int64), np.zeros(mlog, dtype=np.int64), np.zeros(mlog, dtype=np.int64),
+            np.zeros(mlog))
     forward_sheared(mask, ul, ur, lid, w, coef, lam, u, 0, f)
-    law_slacks(coef, f, 0, work[0], work[1])
+    law_slacks(coef, f, 0, work[0], work[1], work[2])
     stuck = 0
     kept = 0
     for sweep in range(n_burn + n_keep * thin):

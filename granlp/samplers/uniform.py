@@ -116,21 +116,22 @@ on it, at a cost that depends on the depth only through cheap per-row bookkeepin
    ``(z - z0, (i - i0) mod width)``: it is tabulated once
    (:func:`granlp.samplers._hitrun.response_tables`), with ``tail[d]``, the largest
    change of any law ``d`` or more rows below a unit move.
-2. The piling is swept top to bottom in blocks of :data:`TABLE_BLOCK_ROWS` rows;
-   in a block, as many moves as it has beads, each on a bead of the block drawn
-   uniformly.  Forces are not updated move by move: the moves are logged, and a
-   row is brought up to date (the logged moves above it applied from the table)
-   only when a move needs it exactly.  At the end of the block the network is
-   recomputed from ``u`` from the block down (``O(width x rows below)`` once per
-   block), so rounding never accumulates.
+2. The piling is swept top to bottom, row by row; in a row, as many moves as it
+   has beads, each on one of its beads drawn uniformly.  Forces are not updated
+   move by move: the moves are logged, and a bead's law values are brought up to
+   date (the logged moves applied from the table) only when a move needs them
+   exactly.  After every :data:`TABLE_BLOCK_ROWS` rows the network is recomputed
+   from ``u`` from there down (``O(width x rows below)``), so rounding never
+   accumulates and the log stays short.
 3. A move walks down its cone keeping the chord found so far, ``T = max(-tmin,
-   tmax)``.  A row is passed over in one comparison when the smallest law value it
-   had when last exact, minus what the block's logged moves can have taken off
-   since (``sum |t| x tail``), is at least ``T tail[z - z0]``: then no law of the row
-   can shorten the chord (each has ``g0 >= |g1| T``, the skip test of the cone
-   engine), so the chord is exactly the one the law-by-law walk of the whole cone
-   gives (a relative margin of ``1e-9`` covers rounding).  Other rows are brought up
-   to date and bounded law by law.
+   tmax)``.  A bead whose smallest law value when last exact, minus what the moves
+   logged since can have taken off (``sum |t| x tail``), is at least ``T`` times the
+   largest change of its laws under a unit move cannot shorten the chord (each of
+   its laws has ``g0 >= |g1| T``, the skip test of the cone engine); a whole row is
+   passed over in one comparison when the same holds for its smallest values and
+   ``tail[z - z0]``.  So the chord is exactly the one the law-by-law walk of the
+   whole cone gives (a relative margin of ``1e-9`` covers rounding).  Only the
+   other beads are brought up to date and bounded law by law.
 
 Every move is thus an exact Gibbs step on a line of ``u``, with a bead chosen
 independently of the state; the blocks' fixed order makes the sweep a composition
@@ -841,7 +842,7 @@ class UniformSampler(ChainSampler):
         if self._tables is None:
             bz, bi = (np.ascontiguousarray(a, dtype=np.int64) for a in np.nonzero(self._free))
             rows = np.r_[np.arange(0, D, TABLE_BLOCK_ROWS), D].astype(np.int64)
-            first = np.searchsorted(bz, rows).astype(np.int64)
+            first = np.searchsorted(bz, np.arange(D + 1)).astype(np.int64)
             self._tables = (H.response_tables(mask, ul, ur, coef, lam), (rows, first, bz, bi))
         tables, blocks = self._tables
         u = state.get("u")
