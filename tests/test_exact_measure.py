@@ -13,7 +13,7 @@ the rejections decide, and a sampler that kept proposals from ``J`` by another r
 rejected side.  The selection uses only the intervals, which depend on the draws
 before each one, so the selected ``u`` stay uniform under the exact measure.
 
-Pilings: 6-wide slabs under a lid of 100 (the lid puts the top layers near the
+Pilings: 6-wide slabs under a lid of 50 (the lid puts the top layers near the
 load of a deep layer, where the window's dead ends occur), regular and with contact
 angles 60 +- 10 degrees, mu = 0.2 and 0.4.  The default run draws a few networks per
 case; ``-m slow`` draws 40.
@@ -28,8 +28,8 @@ from granlp.samplers.exact import ExactSampler
 
 #: The cases: (name, geometry arguments).
 PILINGS = {
-    "regular": dict(width=6, depth=24, lid=100.0),
-    "disordered": dict(width=6, depth=24, lid=100.0, disorder=10.0, disorder_seed=1),
+    "regular": dict(width=6, depth=24, lid=50.0),
+    "disordered": dict(width=6, depth=24, lid=50.0, disorder=10.0, disorder_seed=1),
 }
 
 

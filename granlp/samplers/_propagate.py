@@ -43,7 +43,8 @@ from .._kernels.window import (
     take, uniform, write_layer,
 )
 
-__all__ = ["Window", "Band", "window_record", "sigma_interval", "window_kernel", "propagate_rows", "certify_kernel",
+__all__ = ["Window", "Band", "window_record", "sigma_interval", "window_kernel", "complete_kernel", "propagate_rows",
+           "certify_kernel",
            "Effort", "EFFORT_FIELDS", "CERT_EFFORT_FIELDS", "DEAD_END", "OK", "NEED_LP"]
 
 
@@ -457,6 +458,50 @@ def window_kernel(lat, win, start, direction, rng, z0, z1, replay, resume, out, 
     cons = (np.empty((2, ncon), dtype=np.int64), np.empty((3, ncon)), np.empty((3, N_COND)), np.empty((2, 3)))
     work = (new_chain(W), cols, cons)
     return _window_core(lat, win, work, start, direction, rng, z0, z1, replay, resume, out, effort)
+
+
+@numba.njit(cache=True)
+def complete_kernel(lat, win, start, direction, rng, zt, kt, out, effort, max_tries, budget):
+    """Complete a prefix by propagation, redrawing below it at dead ends: a witness, not a sample.
+
+    Draws from position ``kt`` of layer ``zt`` to the bottom (:func:`window_kernel`,
+    the ``kt`` beads before it kept); at a dead end of layer ``z`` for the ``n``-th
+    time, goes back ``1 + n // 8`` layers (not above the prefix) and draws again,
+    at most ``max_tries`` times per layer and ``budget`` kernel passes in all.  The
+    loop of the exact sampler's witnesses in one compiled call.
+
+    Parameters
+    ----------
+    lat, win, start, direction, rng, out, effort
+        As :func:`window_kernel` (``rng`` an auxiliary stream).
+    zt, kt : int
+        The prefix: layers above ``zt`` and the first ``kt`` beads of layer ``zt`` in
+        visiting order, complete in ``out``.
+    max_tries, budget : int
+
+    Returns
+    -------
+    bool
+        Whether ``out`` now holds a complete network.
+    """
+    D = lat.mask.shape[0]
+    tries = np.zeros(D, dtype=np.int64)
+    z, rk = zt, kt
+    for _ in range(budget):
+        z, status = window_kernel(lat, win, start, direction, rng, z, D, False, (rk, -math.inf, math.inf), out,
+                                  effort)
+        if status != DEAD_END:
+            return True
+        n = tries[z]
+        if n >= max_tries:
+            return False
+        tries[z] = n + 1
+        back = 1 + n // 8
+        if z - back > zt:
+            z, rk = z - back, 0
+        else:
+            z, rk = zt, kt
+    return False
 
 
 @numba.njit(cache=True, _nrt=False)

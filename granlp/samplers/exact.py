@@ -59,8 +59,9 @@ per 15 x 1000 network at mu = 0.2, 12 at mu = 0.4, none at mu = 0.6).  What then
     network proves all its draws in their ``I``.  At a dead end the first draw
     outside its ``I`` is located by membership tests on prefixes (galloping back,
     then bisection; a test is proved true by a completion, built by propagation
-    with an auxiliary random stream, and false by an infeasible window LP; the
-    whole remaining network by Clarabel when neither settles it) and rejected: the
+    with an auxiliary random stream or from a window LP's interior point recomputed
+    exactly, and false by an infeasible window LP; the whole remaining network by
+    Clarabel when neither settles it) and rejected: the
     interval it may be redrawn from shrinks to the side of a value known to lie in
     ``I`` (slice-sampling shrinkage; ``I`` is an interval, so it is kept whole),
     the proposals after it are discarded, and drawing goes on from there.  Each
@@ -87,8 +88,10 @@ Every dead end, fallback and undone layer is counted in the effort record; with
 ``fallback="exact"`` the dead ends of the window are only the occasions of
 membership tests: ``fallbacks`` and ``undone_layers`` stay 0, and the record adds
 ``rejections``, ``discarded_layers``, ``membership_tests``, ``witnesses`` (tests
-proved by a completion), ``lp_witnesses`` and ``lp_whole`` (tests that needed the
-whole remaining network) and ``witness_draws``.
+proved by a completion), ``lp_witnesses``, ``lp_whole`` (tests that needed the
+whole remaining network), ``lp_undecided`` (tests no solver could decide within its
+tolerance: the prefix lies on the edge of the feasible set and the draw is rejected,
+a shrink of its interval by at most that tolerance) and ``witness_draws``.
 
 Effort record (per network): ``draws``, ``sweeps`` (full relaxation laps of the
 chain plus row-propagation sweeps), ``steps`` (incremental propagation steps),
@@ -114,8 +117,9 @@ from ..errors import BuilderStalledError, InvalidParameterError, SolverError
 from ..lp.formulation import Formulation
 from ..lp.backends.highs import FreshWindow, HighsWindow
 from ..options import Option
-from ._propagate import (CERT_EFFORT_FIELDS, DEAD_END, EFFORT_FIELDS, NEED_LP, OK, certify_kernel, window_kernel,
-                         window_record)
+from .._kernels.exact_tail import transplant
+from ._propagate import (CERT_EFFORT_FIELDS, DEAD_END, EFFORT_FIELDS, NEED_LP, OK, certify_kernel, complete_kernel,
+                         window_kernel, window_record)
 from .base import IndependentSampler
 
 #: The window LP of one position, built fresh (:class:`granlp.lp.backends.highs.FreshWindow`).
@@ -211,6 +215,7 @@ class ExactSampler(IndependentSampler):
         self.cert_shrink = 1e-9
         self.witness_tries = 50
         self.witness_certify_layers = 4
+        self.window_witness_layers = 4
         self.last_rejections = []
         if fallback == "exact" and method != "propagate":
             raise InvalidParameterError(f"fallback='exact' works with method='propagate', got method={method!r} "
@@ -480,6 +485,12 @@ class ExactSampler(IndependentSampler):
         work = [a.copy() for a in arrays]
         keff = np.zeros(len(EFFORT_FIELDS), dtype=np.int64)
         ckeff = np.zeros(len(CERT_EFFORT_FIELDS), dtype=np.int64)
+        if not certify:
+            # the whole loop in one compiled call
+            ok = complete_kernel(self._lat, self._win, start, direction, aux, zt, kt, tuple(work), keff,
+                                 self.witness_tries, 4 * D + self.witness_tries)
+            eff["witness_draws"] += int(keff[0])
+            return work if ok else None
         zc = min(D, zt + self.witness_certify_layers)
         z, rk, ovr = zt, kt, (-math.inf, math.inf)
         tries = {}
@@ -516,6 +527,39 @@ class ExactSampler(IndependentSampler):
         eff["witness_draws"] += int(keff[0]) + int(ckeff[0])
         return work if ok else None
 
+    def _window_witness(self, t, win, orders, cum, start, direction, aux, arrays, eff):
+        """A completion of the prefix of length ``t`` that starts from a window LP's point; or None.
+
+        ``win`` holds a feasible solve of the window below the prefix.  Its ``p`` of
+        the beads after the prefix in the window's first ``window_witness_layers``
+        layers are taken as they are, the forces recomputed from them exactly by the
+        beads' own equations (:func:`granlp._kernels.exact_tail.transplant`: a ``p``
+        just outside its interval by the LP's round-off is put inside it); the rest
+        is completed by propagation (:meth:`_complete`).  A witness, not a sample.
+        """
+        D = self.problem.shape[0]
+        zt, kt = self._position(cum, t)
+        z1 = min(D, zt + self.window_witness_layers)
+        calls, seconds = win.calls, win.seconds
+        inside = win.feasible_inside(1e-7)
+        eff["lp_calls"] += win.calls - calls
+        eff["lp_seconds"] += win.seconds - seconds
+        if not inside:
+            return None
+        zi, ii, pv = win.solution_p()
+        work = [a.copy() for a in arrays]
+        keep = np.zeros(self.problem.shape[1], dtype=bool)
+        keep[orders[zt][:kt]] = True
+        sel = zi < z1
+        sel &= ~((zi == zt) & keep[ii])
+        work[4][zi[sel], ii[sel]] = pv[sel]
+        zf, _ = transplant(self._lat, *work[:5], work[4], zt, z1, keep, 0.0, 1e-6)
+        if zf < z1:
+            return None
+        if z1 == D:
+            return work
+        return self._complete(int(cum[z1]), orders, cum, start, direction, aux, work, eff)
+
     def _window(self, depth):
         """The persistent window model of ``depth`` layers below the first (built once per sampler)."""
         win = self._windows.get(depth)
@@ -531,10 +575,14 @@ class ExactSampler(IndependentSampler):
         (proves ``ok``); window LPs of 2 and 6 layers (the persistent HiGHS models of
         :class:`~granlp.lp.backends.highs.HighsWindow`, dual simplex warm from the
         previous test; infeasible, with its Farkas certificate verified, proves the
-        contrary); a completion whose first layers use the exact
-        two-layer window (proves ``ok``); the whole remaining network by
-        :class:`~granlp.lp.LinearProgram` with Clarabel (its answer
-        verified: a network through the shared checker, or a Farkas certificate).
+        contrary); when both are feasible, a completion whose first layers are the
+        6-layer window's point with every free contact law tightened by ``1e-7``,
+        recomputed exactly (:meth:`_window_witness`, proves ``ok``), then one whose
+        first layers use the exact two-layer window (proves ``ok``); the whole
+        remaining network by :class:`~granlp.lp.LinearProgram` with Clarabel (its
+        answer verified: a network through the shared checker, or a Farkas
+        certificate; HiGHS when Clarabel's does not verify, and a test neither
+        answer settles counts as ``False``, ``lp_undecided``).
         """
         D = self.problem.shape[0]
         eff["membership_tests"] += 1
@@ -557,8 +605,14 @@ class ExactSampler(IndependentSampler):
             if ok is False:  # proved by a verified Farkas certificate
                 return False, math.nan
         else:
-            # both windows feasible: a completion with the exact two-layer window first
-            # (its certificates need 60 degrees)
+            # both windows feasible: a completion from the deeper window's point (its
+            # first layers, recomputed exactly), then one whose first layers use the
+            # exact two-layer window (its certificates need 60 degrees)
+            done = self._window_witness(t, win, orders, cum, start, direction, aux, arrays, eff)
+            if done is not None:
+                eff["witnesses"] += 1
+                eff["window_witnesses"] += 1
+                return True, float(done[4][zt, bead])
             if not self._general:
                 done = self._complete(t, orders, cum, start, direction, aux, arrays, eff, certify=True)
                 if done is not None:
@@ -570,10 +624,27 @@ class ExactSampler(IndependentSampler):
         fixed = np.zeros(self.problem.shape, dtype=bool)
         fixed[:zt] = True
         fixed[zt, orders[zt][:kt]] = True
-        # an interior point is witness enough (checked, not purified into a vertex)
-        lp = LinearProgram(self._form, backend="clarabel", purify=False)
-        lp.fix_beads(fixed, arrays[:4])
-        res = lp.feasible()
+        # an interior point is witness enough (checked, not purified into a vertex);
+        # when Clarabel's answer does not verify (a Farkas certificate short of the
+        # check's margin under a heavy lid), HiGHS decides, verified the same way
+        try:
+            lp = LinearProgram(self._form, backend="clarabel", purify=False)
+            lp.fix_beads(fixed, arrays[:4])
+            res = lp.feasible()
+        except SolverError:
+            eff["lp_calls"] += 1
+            lp = LinearProgram(self._form, backend="highs")
+            lp.fix_beads(fixed, arrays[:4])
+            try:
+                res = lp.feasible()
+            except SolverError:
+                # neither answer verifies: the prefix lies on the edge of the feasible
+                # set within the solvers' tolerance (about 1e-9 relative); it is treated
+                # as having no completion, i.e. the draw is rejected, which shrinks its
+                # interval by at most that tolerance
+                eff["lp_undecided"] += 1
+                eff["lp_seconds"] += time.perf_counter() - t0
+                return False, math.nan
         eff["lp_calls"] += 1
         eff["lp_whole"] += 1
         eff["lp_seconds"] += time.perf_counter() - t0
@@ -641,7 +712,8 @@ class ExactSampler(IndependentSampler):
         aux = rng.spawn(1)[0]
         keff = np.zeros(len(EFFORT_FIELDS), dtype=np.int64)
         proven, w_proven = int(t0), None
-        shrink = None  # (bead position, lo, hi) of the bead after the proven prefix
+        shrink = None  # (bead position, lo, hi, first width) of the bead after the proven prefix
+        history = []  # the proven prefixes (and witness values) before the current one
         rejected = []
         z, rk = self._position(cum, proven) if t0 else (0, 0)
         ovr = (-math.inf, math.inf)
@@ -654,23 +726,37 @@ class ExactSampler(IndependentSampler):
                 orders, cum = self._orders(start, direction)
             b, w = self._first_outside(proven, int(cum[z]), w_proven, orders, cum, start, direction, aux,
                                        arrays, eff)
-            zb, kb = self._position(cum, b)
-            i = orders[zb][kb]
-            x = arrays[4][zb, i]
-            if shrink is not None and shrink[0] == b:
-                lo, hi = shrink[1], shrink[2]
-            else:
+            while True:
+                zb, kb = self._position(cum, b)
+                i = orders[zb][kb]
+                x = arrays[4][zb, i]
+                # the interval the proposal was drawn from (the window's, intersected
+                # with the earlier shrinks of this draw)
                 lo, hi = arrays[5][zb, i], arrays[6][zb, i]
-            if x > w:
-                hi = x
-            else:
-                lo = x
+                width0 = shrink[3] if shrink is not None and shrink[0] == b else hi - lo
+                if x > w:
+                    hi = x
+                else:
+                    lo = x
+                if hi - lo > 1e-9 * width0 or not history:
+                    break  # (also when the witness value lies outside the window's interval)
+                # the interval of draw b has shrunk to a point within round-off around
+                # the witness value: prefix b has a completion only within the solvers'
+                # tolerance (an LP witness on the edge of the feasible set).  It is
+                # treated as having none, and the first draw outside its interval is
+                # located again before it
+                eff["lp_undecided"] += 1
+                proven, w_proven = history.pop()
+                b, w = self._first_outside(proven, b, w_proven, orders, cum, start, direction, aux, arrays, eff)
+                shrink = None
             eff["rejections"] += 1
             eff["discarded_layers"] += z - zb
             if eff["rejections"] > self.max_fallbacks:
                 raise BuilderStalledError("exact fallback: rejection budget exhausted", eff)
-            shrink = (b, lo, hi)
+            shrink = (b, lo, hi, width0)
             rejected.append((b, zb, i, x))
+            if b != proven:
+                history.append((proven, w_proven))
             proven, w_proven = b, w
             z, rk, ovr = zb, kb, (lo, hi)
         eff.update({k: int(v) for k, v in zip(EFFORT_FIELDS, keff) if k != "dead_ends"})
@@ -727,7 +813,8 @@ class ExactSampler(IndependentSampler):
                "undone_layers": 0, "lp_intervals": 0, "lp_calls": 0, "lp_seconds": 0.0, "draws": 0}
         if self.fallback == "exact":
             eff.update({"rejections": 0, "discarded_layers": 0, "membership_tests": 0, "witnesses": 0,
-                        "lp_witnesses": 0, "lp_whole": 0, "witness_draws": 0})
+                        "window_witnesses": 0, "lp_witnesses": 0, "lp_whole": 0,
+                        "lp_undecided": 0, "witness_draws": 0})
         return eff
 
     def build(self, rng):

@@ -415,6 +415,58 @@ class HighsWindow:
             return False
         return None
 
+    def feasible_inside(self, delta):
+        """Solve the loaded window with every free bead's cone rows tightened by ``delta``.
+
+        A point of this tighter window lies at least ``delta`` (in units of the
+        window's mean charge) inside every contact law of the beads not fixed, so its
+        ``p`` (:meth:`solution_p`) can be recomputed exactly without falling outside by
+        round-off.  The bounds are restored afterwards.
+
+        Parameters
+        ----------
+        delta : float
+            The margin, relative to the mean charge of the window's first layer.
+
+        Returns
+        -------
+        bool
+            Whether HiGHS found such a point (within its tolerance; not a proof).
+        """
+        z, m, ka, k0, k1, fixed, forces = self._state
+        n = k1 - k0
+        free = np.nonzero(~fixed[k0:k1])[0]
+        rows = (3 * n + 4 * free[:, None] + np.arange(4)).ravel().astype(np.int32)
+        inf = self.hp.kHighsInf
+        h = self.h
+        h.changeRowsBounds(rows.size, rows, np.full(rows.size, float(delta)), np.full(rows.size, inf))
+        t0 = time.perf_counter()
+        h.run()
+        self.seconds += time.perf_counter() - t0
+        self.calls += 1
+        ok = h.getModelStatus() == self.hp.HighsModelStatus.kOptimal
+        h.changeRowsBounds(rows.size, rows, np.zeros(rows.size), np.full(rows.size, inf))
+        return ok
+
+    def solution_p(self):
+        """``p = s1 - s2`` of the window's beads in the last solution (a point, not a proof).
+
+        Returns
+        -------
+        z, i : numpy.ndarray of int, shape (n,)
+            The beads of layers ``z .. zb`` (the window's rows), in formulation order.
+        p : numpy.ndarray, shape (n,)
+            Their ``p`` in the last feasible solve (units of the bead weight), within
+            the solver's tolerance of the window's constraints.
+        """
+        F = self.form
+        z, m, ka, k0, k1, fixed, forces = self._state
+        x = np.asarray(self.h.getSolution().col_value, dtype=float)
+        off = 4 * (k0 - ka)
+        s1 = x[off + 2:4 * (k1 - ka):4]
+        s2 = x[off + 3:4 * (k1 - ka):4]
+        return F.bead_z[k0:k1], F.bead_i[k0:k1], (s1 - s2) * m
+
     def _verify(self, ray):
         """The window's row multipliers as a certificate of the whole network, verified.
 
