@@ -284,7 +284,8 @@ def measures(size="quick", seed=4, samplers=("sequential", "exact")):
     %(figure_returns)s
         mu -> sampler -> apparent tail exponent ``alpha`` with its error, ``c`` and
         fit window (``P ~ exp(-c f^alpha)`` over ``f >= 1.5``), ``sigma_f`` of the
-        bottom half, ``<beta>`` at f = 1 and 3 and over all kept beads, networks.
+        bottom half, ``<beta>`` at f = 1 and 3 and over all kept beads (each with its
+        jackknife error, ``*_err``), networks.
     """
     import matplotlib.pyplot as plt
 
@@ -301,9 +302,12 @@ def measures(size="quick", seed=4, samplers=("sequential", "exact")):
             P.plot(ax=row[0], mean_field=k == 0, label=name)
             sig.plot(ax=row[1], fmt=".", ms=2, label=name)
             B.plot(ax=row[2], label=name)
+            sf, b1, b3, ball = P.sigma_f(), B.at(1.0), B.at(3.0), B.overall()
             data[mu][name] = {"alpha": fit.alpha, "alpha_err": fit.alpha_err, "c": fit.c, "window": list(fit.window),
-                              "sigma_f": float(P.sigma_f().value), "sigma_f_err": float(P.sigma_f().error),
-                              "beta_f1": B.at(1.0).value, "beta_f3": B.at(3.0).value, "beta_all": B.overall().value,
+                              "sigma_f": float(sf.value), "sigma_f_err": float(sf.error),
+                              "beta_f1": float(b1.value), "beta_f1_err": float(b1.error),
+                              "beta_f3": float(b3.value), "beta_f3_err": float(b3.error),
+                              "beta_all": float(ball.value), "beta_all_err": float(ball.error),
                               "networks": int(P.n_networks)}
         row[0].set_title(f"P(f), bottom half, mu = {mu:g} ({n} x {w}x{d} each)")
         row[1].set_title(f"sigma_f(z), mu = {mu:g}")
