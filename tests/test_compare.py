@@ -41,8 +41,8 @@ def test_compare_cli(tmp_path, capsys):
 
 def test_compare_resumes_from_its_checkpoints(tmp_path):
     """With a checkpoint folder each sampler saves its run; the same call again
-    resumes (nothing left to draw) and gives the same table; the networks do not
-    depend on the number of worker processes."""
+    resumes (nothing left to draw) and gives the same table.  (That the networks do
+    not depend on the number of worker processes is run_ensemble's own test.)"""
     pb = gl.Problem.create(gl.slab(8, 20), 0.3)
     counts = {"sequential": 30, "qmodel": 30}
     strip = lambda rows: [{k: v for k, v in r.items() if k != "s/network"} for r in rows]  # noqa: E731
@@ -52,8 +52,6 @@ def test_compare_resumes_from_its_checkpoints(tmp_path):
     again = compare(pb, counts=counts, seed=5, checkpoint_dir=tmp_path / "ckpt")
     assert strip(first.rows) == strip(plain.rows) == strip(again.rows)
     assert [r["networks"] for r in again.provenance["samplers"]] == [30, 30]
-    with_pool = compare(pb, counts={"sequential": 30}, seed=5, workers=2)
-    assert strip(with_pool.rows) == strip(plain.rows)[:1]
     # a sampler's stream does not depend on the others run with it
     alone = compare(pb, counts={"qmodel": 30}, seed=5)
     assert strip(alone.rows) == strip(plain.rows)[1:]
