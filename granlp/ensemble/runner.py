@@ -554,7 +554,8 @@ class _Book:
         if state is not None:
             if state["signature"] != signature:
                 diff = [k for k in signature if signature[k] != state["signature"].get(k)]
-                raise CheckpointError(f"{checkpoint}: belongs to a different run (differs in {', '.join(diff)})")
+                raise CheckpointError(f"{checkpoint}: belongs to a different run (differs in {', '.join(diff)}); "
+                                      "resume with the arguments of that run, or remove the file to start afresh")
             self.acc, self.merged, self.pending = state["observables"], state["merged"], state["pending"]
             self.effort, self.elapsed0 = state["effort"], state["elapsed"]
             self.networks = state.get("networks", min(self.merged * signature["chunk_size"], signature["count"]))
