@@ -1,18 +1,16 @@
-"""A complete network's tail transplanted below a prefix: the exact sampler's cheap witnesses.
+"""Recompute a network's forces below a prefix from given ``p``: the exact sampler's exact witnesses.
 
 The exact sampler (:mod:`granlp.samplers.exact`, ``fallback="exact"``) proves that a
-prefix of the visiting order has a completion by exhibiting one.  Instead of drawing
-the rest of the network afresh, :func:`transplant` takes the sheared coordinates
-``u = p - lambda C`` of a complete network ``X`` (``C = Q1 + Q2`` the vertical charge
-a bead receives, as in :mod:`granlp.samplers.uniform`) and recomputes the forces of
-every bead after the prefix from them, layer by layer: ``p = u + lambda C`` with the
-new ``C``, put inside the bead's own interval (the contact law of eqs. 6-8 and 12,
-the same helpers as every kernel) when it falls outside, then eq. (5).  In these
-coordinates a change above perturbs the forces below by a response that decays with
-depth, so a tail that fitted one prefix usually fits a nearby one.  The pass has no
-random numbers and no intervals to propagate: O(beads).  It succeeds iff no bead
-meets an empty interval; the result is then a complete network in which every bead
-satisfies its contact law, i.e. a completion of the prefix.
+prefix of the visiting order has a completion by exhibiting one.  When a window LP
+gives a point below the prefix (within the solver's tolerance), :func:`transplant`
+turns it into an exact one: layer by layer, each bead's ``p`` is taken from the
+point (``lambda = 0``), or from sheared coordinates ``u = p - lambda C`` of another
+network (``C = Q1 + Q2`` the vertical charge the bead receives, as in
+:mod:`granlp.samplers.uniform`), put inside the bead's own interval (the contact law
+of eqs. 6-8 and 12, the same accessors as every kernel) when it falls outside, and the
+forces follow by eq. (5).  No random numbers, no intervals to propagate: O(beads).
+It succeeds iff no bead meets an empty interval; every bead then satisfies its
+contact law given what it receives, i.e. the layers recomputed extend the prefix.
 """
 
 import numba
@@ -20,7 +18,7 @@ import numba
 from ..equations import vertex_split
 from . import bead_base, bead_interval, bead_shift, incoming
 
-__all__ = ["transplant", "sheared"]
+__all__ = ["transplant"]
 
 
 @numba.njit(cache=True)
@@ -82,27 +80,3 @@ def transplant(lat, q1, q2, s1, s2, p, u, z0, z1, keep, lam, margin):
             p[z, i] = x
     return z1, moved
 
-
-@numba.njit(cache=True)
-def sheared(lat, q1, q2, p, lam, u):
-    """``u = p - lambda C`` of every bead of a complete network, into ``u``.
-
-    Parameters
-    ----------
-    lat : Lattice
-    q1, q2, p : numpy.ndarray, shape (depth, width)
-        The network's vertical forces and ``p``.
-    lam : float
-        The shear ``lambda``.
-    u : numpy.ndarray, shape (depth, width)
-        Receives the sheared coordinates (0 off the mask).
-    """
-    mask, ul, ur, lid = lat.mask, lat.ul, lat.ur, lat.lid
-    D, W = mask.shape
-    for z in range(D):
-        for i in range(W):
-            if not mask[z, i]:
-                u[z, i] = 0.0
-                continue
-            Q1, Q2, _, _ = incoming(ul, ur, lid, q1, q2, q1, q2, z, i)
-            u[z, i] = p[z, i] - lam * (Q1 + Q2)

@@ -593,9 +593,7 @@ class ExactSampler(IndependentSampler):
             eff["witnesses"] += 1
             return True, float(done[4][zt, bead])
         for depth in (2, 6):
-            zb = zt + depth
-            if zb >= D - 1:
-                break  # the window would be the whole remaining network: decided below
+            # (a window reaching the bottom is clipped there: the whole remaining network)
             win = self._window(depth)
             calls, seconds = win.calls, win.seconds
             win.load(zt, arrays[:4], orders[zt][:kt])
@@ -604,20 +602,21 @@ class ExactSampler(IndependentSampler):
             eff["lp_seconds"] += win.seconds - seconds
             if ok is False:  # proved by a verified Farkas certificate
                 return False, math.nan
-        else:
-            # both windows feasible: a completion from the deeper window's point (its
-            # first layers, recomputed exactly), then one whose first layers use the
-            # exact two-layer window (its certificates need 60 degrees)
-            done = self._window_witness(t, win, orders, cum, start, direction, aux, arrays, eff)
+            if zt + depth >= D - 1:
+                break
+        # the windows feasible: a completion from the last window's point (its first
+        # layers, recomputed exactly), then one whose first layers use the exact
+        # two-layer window (its certificates need 60 degrees)
+        done = self._window_witness(t, win, orders, cum, start, direction, aux, arrays, eff)
+        if done is not None:
+            eff["witnesses"] += 1
+            eff["window_witnesses"] += 1
+            return True, float(done[4][zt, bead])
+        if not self._general and zt + 2 < D - 1:
+            done = self._complete(t, orders, cum, start, direction, aux, arrays, eff, certify=True)
             if done is not None:
                 eff["witnesses"] += 1
-                eff["window_witnesses"] += 1
                 return True, float(done[4][zt, bead])
-            if not self._general:
-                done = self._complete(t, orders, cum, start, direction, aux, arrays, eff, certify=True)
-                if done is not None:
-                    eff["witnesses"] += 1
-                    return True, float(done[4][zt, bead])
         from ..lp.program import LinearProgram
 
         t0 = time.perf_counter()
