@@ -60,7 +60,7 @@ from granlp.diagnostics import ConvergenceWarning
 from granlp.samplers.uniform import DEFAULT_COMPENSATION, DIRECTIONS, UniformSampler, halfspaces
 
 __all__ = ["shear_matrix", "response_decay", "granlp_run", "hopsy_run", "report", "schedule_run", "engine_run",
-           "engines_table", "main"]
+           "probe_ms_per_sweep", "engines_table", "main"]
 
 
 def response_decay(width, depth, mu, lam, depths=(2, 5, 10, 20, 50, 100), disorder=0.0, disorder_seed=0):
@@ -252,6 +252,17 @@ def engine_run(problem, engine, chains, sweeps, per, burn_sweeps, seed):
             "sweeps_per_ess": chains * per * every / min(ch, bins)}
 
 
+def probe_ms_per_sweep(problem, engine, seed, sweeps=2):
+    """CPU milliseconds per sweep of one chain of ``engine`` over ``sweeps`` sweeps (compilation excluded)."""
+    N = problem.n_beads
+    s = UniformSampler(problem, chains=1, thin=N, burn_in=0, engine=engine)
+    s._warm()
+    st = s.start_chain(np.random.SeedSequence(seed))
+    c0 = time.process_time()
+    s.advance(st, 0, sweeps)
+    return 1e3 * (time.process_time() - c0) / sweeps
+
+
 def engines_table(sizes, mu, chains, sweeps, per, burn_sweeps, seed, cone_budget):
     """Print the engines' cost per effective sample on each size and the growth exponents with N."""
     print(f"uniform sampler engines: mu = {mu}, {chains} chains, {burn_sweeps} burn-in sweeps, {per} stored per "
@@ -267,10 +278,10 @@ def engines_table(sizes, mu, chains, sweeps, per, burn_sweeps, seed, cone_budget
         for engine in ("table", "cone"):
             if engine == "cone" and "table" in out:
                 # estimate the cone engine's cost from a few sweeps before committing to it
-                probe = engine_run(pr, "cone", 1, 2, 2, 0, seed)
-                est = probe["ms_per_sweep"] * chains * (burn_sweeps + sweeps) / 1e3
+                ms = probe_ms_per_sweep(pr, "cone", seed)
+                est = ms * chains * (burn_sweeps + sweeps) / 1e3
                 if est > cone_budget:
-                    print(f"  {W:>4d}x{D:<4d} {'cone':>6s} {probe['ms_per_sweep']:9.1f}   (not run: about {est:.0f} CPU s "
+                    print(f"  {W:>4d}x{D:<4d} {'cone':>6s} {ms:9.1f}   (2 sweeps; not run: about {est:.0f} CPU s "
                           f"> --cone-budget {cone_budget:g})", flush=True)
                     continue
             r = engine_run(pr, engine, chains, sweeps, per, burn_sweeps, seed)
