@@ -74,6 +74,7 @@ __all__ = [
     "atomic_savefig",
     "leftover_temporaries",
     "is_temporary",
+    "check_target",
 ]
 
 #: Suffix of every temporary file granlp creates while writing.  A file with this
@@ -150,6 +151,35 @@ def _target(path):
     if not os.path.isdir(directory):
         raise AtomicWriteError(f"{path}: directory {os.path.dirname(path) or '.'} does not exist", errno.ENOENT)
     return path, directory
+
+
+def check_target(path):
+    """Refuse, before any work, a path that a later atomic write could not write.
+
+    Commands that compute for a long time and then save call this first, so that a
+    wrong ``--out`` costs one line, not the run.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to be written.
+
+    Returns
+    -------
+    str
+        ``path`` as a string.
+
+    Raises
+    ------
+    AtomicWriteError
+        ``path`` is empty or a directory, its directory does not exist, or this
+        process may not create files there.
+    """
+    path, directory = _target(path)
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise AtomicWriteError(f"{path}: cannot write in directory {os.path.dirname(path) or '.'} (permission denied)",
+                               errno.EACCES)
+    return path
 
 
 def _mode_for(path):

@@ -490,9 +490,12 @@ def test_two_writers_race_each_file_complete(tmp_path):
 
 
 def test_out_is_a_directory_one_line_nothing_left(tmp_path):
+    """Refused before any drawing: a run of minutes (whose progress bar would show
+    after 2 s) ends at once with one line."""
     d = tmp_path / "adir.npz"
     d.mkdir()
-    rc, out, err = _cli("sample", "--width", 5, "--depth", 8, "--mu", 0.3, "--seed", 1, "--out", d)
+    rc, out, err = _cli("sample", "--width", 15, "--depth", 2000, "--count", 500, "--mu", 0.3, "--seed", 1,
+                        "--out", d)
     line = _one_line(out, err)
     assert rc == 2 and "is a directory" in line
     assert sorted(os.listdir(tmp_path)) == ["adir.npz"] and not os.listdir(d)

@@ -3,6 +3,7 @@
 
 import warnings
 
+from .._atomic import check_target
 from ..diagnostics import ConvergenceWarning, convergence_verdict
 from ..errors import BuilderStalledError, GranlpError, InvalidParameterError
 from ..options import Option
@@ -73,6 +74,7 @@ def cmd_sample(args):
     """Run ``granlp sample``; returns the exit code."""
     sampler, problem = sampler_from_args(args, problem_from_args)
     v = option_values(args, SAMPLE)
+    check_target(args.out if str(args.out).endswith(".npz") else f"{args.out}.npz")  # before the work, not after
     count = v["count"]
     mem = V.physical_memory()
     need = count * problem.shape[0] * problem.shape[1] * 8 * 8  # four force arrays, twice while collecting
