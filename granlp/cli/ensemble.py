@@ -17,6 +17,7 @@ import signal
 import sys
 import warnings
 
+from .._atomic import check_target
 from ..diagnostics import ConvergenceWarning
 from ..errors import BuilderStalledError, GranlpError, InvalidParameterError
 from ..options import Option
@@ -208,6 +209,7 @@ def run_from_args(args):
         raise InvalidParameterError("--count N (>= 1) is required")
     if args.out is None:
         raise InvalidParameterError("--out FILE is required (it holds the result and the checkpoint)")
+    check_target(args.out)  # before the work: a wrong --out costs one line, not the first checkpoint
     if args.resume and not os.path.exists(args.out):
         print(f"granlp: note: {args.out} does not exist yet; starting afresh", file=sys.stderr)
     if not args.resume and os.path.exists(args.out):
