@@ -341,6 +341,16 @@ PILOT_RHAT = 1.05
 PILOT_TAUS = 10
 
 
+def _account(state, steps, stuck, t0, c0):
+    """Add one segment's steps, stuck steps and wall/CPU time (since ``t0``, ``c0``) to a chain state."""
+    state["step"] += steps
+    cost = state["cost"]
+    cost["steps"] += steps
+    cost["stuck_steps"] += int(stuck)
+    cost["seconds"] += time.perf_counter() - t0
+    cost["cpu_seconds"] += time.process_time() - c0
+
+
 class UniformSampler(ChainSampler):
     """Flat-measure sampler of the network polytope (see the module docstring).
 
@@ -823,13 +833,7 @@ class UniformSampler(ChainSampler):
         stuck = H.run_chain(mask, ul, ur, cyclic, lid, w, coef, self._scale(self._free), self.compensation, bz, bi,
                             DIRECTIONS[self.direction], state["rng"], p, int(n_burn), int(n_keep), self.thin,
                             self.refresh, out)
-        steps = int(n_burn) + int(n_keep) * self.thin
-        state["step"] += steps
-        cost = state["cost"]
-        cost["steps"] += steps
-        cost["stuck_steps"] += int(stuck)
-        cost["seconds"] += time.perf_counter() - t0
-        cost["cpu_seconds"] += time.process_time() - c0
+        _account(state, int(n_burn) + int(n_keep) * self.thin, stuck, t0, c0)
         return out
 
     def _advance_table(self, state, n_burn, n_keep):
@@ -854,15 +858,9 @@ class UniformSampler(ChainSampler):
         t0, c0 = time.perf_counter(), time.process_time()
         stuck, p = H.table_chain((mask, ul, ur, bool(cyclic), lid, w), coef, tables, blocks, lam, state["rng"], u,
                                  (nb_sweeps, int(n_keep), thin), out)
-        steps = (nb_sweeps + int(n_keep) * thin) * N
         state["u"] = u
         state["x"] = p
-        state["step"] += steps
-        cost = state["cost"]
-        cost["steps"] += steps
-        cost["stuck_steps"] += int(stuck)
-        cost["seconds"] += time.perf_counter() - t0
-        cost["cpu_seconds"] += time.process_time() - c0
+        _account(state, (nb_sweeps + int(n_keep) * thin) * N, stuck, t0, c0)
         return out
 
     def _chain(self, c_ss, n_keep):
