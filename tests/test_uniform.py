@@ -1,10 +1,12 @@
 """The uniform (flat-measure) sampler: hit-and-run in the p coordinates."""
 
+import pathlib
+import sys
 import warnings
 
 import numpy as np
 import pytest
-from scipy import optimize, stats
+from scipy import stats
 
 from granlp import Problem, SequentialBuilder, check, load, slab
 from granlp.cli import main
@@ -19,6 +21,9 @@ from granlp.samplers.uniform import (
     halfspaces,
 )
 
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from polytope_reference import rejection_samples  # noqa: E402
+
 #: Significance level of every chi-square test below: a correct sampler fails one
 #: of them with probability 1e-3 (for a fixed seed: never, the runs are reproducible).
 ALPHA = 1e-3
@@ -30,22 +35,6 @@ def _quiet_run(sampler, count, seed):
         return sampler.run(count, seed=seed)
 
 
-def _rejection(problem, n, seed):
-    """Exact uniform draws in the p polytope: rejection from its bounding box (LP)."""
-    A, b = halfspaces(problem)
-    N = A.shape[1]
-    lo, hi = np.empty(N), np.empty(N)
-    for k in range(N):
-        c = np.zeros(N)
-        c[k] = 1.0
-        lo[k] = optimize.linprog(c, A_ub=A, b_ub=b, bounds=(None, None)).fun
-        hi[k] = -optimize.linprog(-c, A_ub=A, b_ub=b, bounds=(None, None)).fun
-    rng = np.random.default_rng(seed)
-    out = []
-    while sum(len(o) for o in out) < n:
-        x = lo + (hi - lo) * rng.random((20000, N))
-        out.append(x[np.all(x @ A.T <= b, axis=1)])
-    return np.concatenate(out)[:n]
 
 
 def _flat_p(nets):
@@ -114,7 +103,7 @@ def test_coupled_piling_matches_rejection_sampling(direction, compensation):
     kw = {} if compensation is None else {"compensation": compensation}
     nets = _quiet_run(UniformSampler(pr, chains=4, thin=60, burn_in=600, direction=direction, **kw), 4000, seed=5)
     p = _flat_p(nets)
-    ref = _rejection(pr, 4000, seed=6)
+    ref = rejection_samples(pr, 4000, seed=6)
     for k in range(p.shape[1]):
         edges = np.quantile(ref[:, k], np.linspace(0, 1, 9))
         edges[0], edges[-1] = -np.inf, np.inf
@@ -127,7 +116,7 @@ def test_the_comparison_detects_another_measure():
     # interval, not flat on the polytope): the test above can fail.
     pr = Problem.create(slab(2, 3), 0.4)
     p = _flat_p(SequentialBuilder(pr).run(1500, seed=7))
-    ref = _rejection(pr, 4000, seed=6)
+    ref = rejection_samples(pr, 4000, seed=6)
     pvals = []
     for k in range(p.shape[1]):
         edges = np.quantile(ref[:, k], np.linspace(0, 1, 9))

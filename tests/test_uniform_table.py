@@ -9,6 +9,8 @@
   cone engine (``auto``) or are refused (``table``) with one clear line.
 """
 
+import pathlib
+import sys
 import warnings
 
 import numpy as np
@@ -19,6 +21,9 @@ from granlp import Problem, check, heap, slab
 from granlp.errors import InvalidParameterError
 from granlp.samplers import _hitrun as H
 from granlp.samplers.uniform import ConvergenceWarning, UniformSampler, free_parameters
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from polytope_reference import rejection_samples  # noqa: E402
 
 ALPHA = 1e-3
 
@@ -81,25 +86,6 @@ def test_tabulated_response_is_the_layer_recursion():
     assert np.all(np.diff(tail) <= 0) and tail[0] > 0
 
 
-def _rejection(problem, n, seed):
-    from scipy import optimize
-
-    from granlp.samplers.uniform import halfspaces
-
-    A, b = halfspaces(problem)
-    N = A.shape[1]
-    lo, hi = np.empty(N), np.empty(N)
-    for k in range(N):
-        c = np.zeros(N)
-        c[k] = 1.0
-        lo[k] = optimize.linprog(c, A_ub=A, b_ub=b, bounds=(None, None)).fun
-        hi[k] = -optimize.linprog(-c, A_ub=A, b_ub=b, bounds=(None, None)).fun
-    rng = np.random.default_rng(seed)
-    out = []
-    while sum(len(o) for o in out) < n:
-        x = lo + (hi - lo) * rng.random((20000, N))
-        out.append(x[np.all(x @ A.T <= b, axis=1)])
-    return np.concatenate(out)[:n]
 
 
 @pytest.mark.parametrize("shape,mu", [((2, 3), 0.4), ((3, 3), 0.3), ((3, 4), 0.5)])
@@ -111,7 +97,7 @@ def test_tiny_pilings_match_rejection_sampling(shape, mu):
     nets = _quiet_run(s, 4000, seed=5)
     assert s.diagnostics["engine"] == "table"
     p = free_parameters(nets)[:, pr.geometry.mask]
-    ref = _rejection(pr, 4000, seed=6)
+    ref = rejection_samples(pr, 4000, seed=6)
     # the bottom layer's charges of the first 1000 reference draws, through p -> forces
     charge_ref = np.stack([sum(s.forces(x.reshape(pr.geometry.mask.shape))[:2])[-1] for x in ref[:1000]])
     samples = [(p[:, k], ref[:, k]) for k in range(p.shape[1])]

@@ -1,0 +1,28 @@
+"""Exact uniform draws in the polytope of a tiny piling, for the samplers' tests.
+
+Rejection from the polytope's bounding box in ``p`` (each bound by an LP): exact,
+and cheap only for a few beads.
+"""
+
+import numpy as np
+from scipy import optimize
+
+from granlp.samplers.uniform import halfspaces
+
+
+def rejection_samples(problem, n, seed):
+    """``n`` exact uniform points of the ``p`` polytope of ``problem``, shape (n, beads)."""
+    A, b = halfspaces(problem)
+    N = A.shape[1]
+    lo, hi = np.empty(N), np.empty(N)
+    for k in range(N):
+        c = np.zeros(N)
+        c[k] = 1.0
+        lo[k] = optimize.linprog(c, A_ub=A, b_ub=b, bounds=(None, None)).fun
+        hi[k] = -optimize.linprog(-c, A_ub=A, b_ub=b, bounds=(None, None)).fun
+    rng = np.random.default_rng(seed)
+    out = []
+    while sum(len(o) for o in out) < n:
+        x = lo + (hi - lo) * rng.random((20000, N))
+        out.append(x[np.all(x @ A.T <= b, axis=1)])
+    return np.concatenate(out)[:n]
