@@ -46,6 +46,7 @@ from .diagnostics import convergence_verdict
 from .ensemble import run_ensemble
 from .observables import ChargeDistribution, CollectionProfile, ContactStatus, StressField
 from .samplers import get_sampler
+from .samplers.base import PROGRESS_DELAY  # the delay of run_ensemble's progress bars
 
 __all__ = ["compare", "write_report", "default_options", "describe_problem", "chain_verdict",
            "ComparisonResult", "QUICK", "PAPER", "SIZES", "DEFAULT_COUNTS", "RHAT_CONVERGED"]
@@ -63,9 +64,6 @@ PAPER = {"width": 15, "depth": 1000, "mu": 0.4,
 SIZES = {"quick": QUICK, "default": {"counts": DEFAULT_COUNTS}, "paper": PAPER}
 #: Largest split R-hat of a converged set of chains (the uniform sampler's default).
 RHAT_CONVERGED = 1.01
-
-#: Progress bars appear only for a sampler that runs longer than this (seconds).
-PROGRESS_DELAY = 2.0
 
 _HEAD = ("sampler", "networks", "alpha (window)", "sigma_f", "<beta>(f=1)", "<beta>(f=3)", "K",
          "at Coulomb edge", "open", "s/network")
