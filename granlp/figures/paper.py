@@ -474,9 +474,11 @@ def _heap_cached(size, seed, base, name):
     out = {}
     for k, (mu, b) in enumerate(((0.0, 0.0), (0.2, -1.275), (0.2, 0.0), (0.2, 1.275))):
         count = 1 if mu == 0.0 else n
-        out[(mu, b)] = ensemble(Problem.create(heap(base), mu, b), count, _stream(seed, k), (HeapBaseCharge(groups=1 if count == 1 else 20), StressField(groups=1 if count == 1 else 20),
-                                    StressField(groups=1 if count == 1 else 20, definition="contact")),
-                                   label=f"heap_{size}_mu{mu}_b{b}")
+        g = 1 if count == 1 else 20
+        pb = Problem.create(heap(base), mu, b)
+        obs = (HeapBaseCharge(groups=g), StressField(groups=g), StressField(groups=g, definition="contact"))
+        out[(mu, b)] = ensemble(pb, count, _stream(seed, k), obs, sampler=get_sampler(name)(pb),
+                                label=f"heap_{size}_mu{mu}_b{b}")
     return out
 
 
