@@ -187,29 +187,32 @@ def check_farkas(A_eq, b, y_eq, slopes, load, fixed, fixed_values, y_extra=None,
     -------
     CertificateCheck
     """
-    import scipy.sparse as sp
-
     y_eq = np.asarray(y_eq, dtype=float)
-    y_ex = np.zeros(0) if y_extra is None else np.asarray(y_extra, dtype=float)
-    E, elo, ehi = extra if extra is not None else (sp.csr_matrix((0, A_eq.shape[1])), np.zeros(0), np.zeros(0))
     fixed = np.asarray(fixed, dtype=bool)
     vfix = np.asarray(fixed_values, dtype=float)
     a1, b1, a2, b2 = (slopes[:, j] for j in range(4))  # per-bead cones
+    # the equilibrium part once: the other sign negates it exactly (no scipy object per sign,
+    # none at all for the extra rows when there are none)
+    r_eq = A_eq.T @ y_eq
+    lower_eq = float(y_eq @ b)
+    scale_eq = float(np.abs(y_eq * b).sum())
+    y_ex = np.asarray(y_extra, dtype=float) if y_extra is not None and extra is not None else None
     best = None
     for sign in (1.0, -1.0):
-        ye, yx = sign * y_eq, sign * y_ex.copy()
-        # tiny wrong-sign multipliers on an infinite bound (solver noise) are dropped
-        ymax = max(np.abs(ye).max(initial=0.0), np.abs(yx).max(initial=0.0))
-        needs_inf = ((yx > 0) & ~np.isfinite(elo)) | ((yx < 0) & ~np.isfinite(ehi))
-        yx[needs_inf & (np.abs(yx) <= 1e-10 * ymax)] = 0.0
-        r = A_eq.T @ ye
-        if E.shape[0]:
+        r = sign * r_eq
+        lower = sign * lower_eq
+        scale = scale_eq
+        if y_ex is not None and y_ex.size:
+            E, elo, ehi = extra
+            yx = sign * y_ex
+            # tiny wrong-sign multipliers on an infinite bound (solver noise) are dropped
+            ymax = max(np.abs(y_eq).max(initial=0.0), np.abs(yx).max(initial=0.0))
+            needs_inf = ((yx > 0) & ~np.isfinite(elo)) | ((yx < 0) & ~np.isfinite(ehi))
+            yx[needs_inf & (np.abs(yx) <= 1e-10 * ymax)] = 0.0
             r = r + E.T @ yx
-        lower = float(ye @ b)
-        scale = float(np.abs(ye * b).sum())
-        t, s = _bounds_term(yx, elo, ehi)
-        lower += t
-        scale += s
+            t, s = _bounds_term(yx, elo, ehi)
+            lower += t
+            scale += s
         R = r.reshape(-1, 4)
         # fixed beads: exact value
         upper = float(np.sum(R[fixed] * vfix[fixed])) if fixed.any() else 0.0

@@ -300,9 +300,11 @@ class HighsWindow:
             F = self.form
             ka, k0, k1 = int(self._first[max(z - 1, 0)]), int(self._first[z]), int(self._first[z + 1])
             parts = []
+            A = F.A  # CSR: the rows' slices of its arrays (no scipy submatrix)
             for r0, r1 in ((3 * k0, 3 * k1), (F.n_eq + 4 * k0, F.n_eq + 4 * k1)):
-                B = F.A[r0:r1]
-                parts += [np.diff(B.indptr).tobytes(), (B.indices - 4 * ka).tobytes(), B.data.tobytes()]
+                ip = A.indptr[r0:r1 + 1]
+                parts += [np.diff(ip).tobytes(), (A.indices[ip[0]:ip[-1]] - 4 * ka).tobytes(),
+                          A.data[ip[0]:ip[-1]].tobytes()]
             fp = self._fp[z] = (z == 0, k0 - ka, k1 - k0, b"".join(parts))
         return fp
 
