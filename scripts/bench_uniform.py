@@ -25,6 +25,7 @@ Usage::
     python scripts/bench_uniform.py --response [--disorder 3]                   # shear choice
     timeout 3000 python scripts/bench_uniform.py --schedules --sizes 15x50 --count 400  # fixed vs measured
     python scripts/bench_uniform.py --engines            # table engine (default) vs cone engine, 4 sizes
+    python scripts/bench_uniform.py --engines --sizes 15x200 --engine-list table --overrelax 0 0.9 0.98
 
 ``--engines`` runs the sampler itself (``UniformSampler.run_chains``, fixed schedule:
 ``--burn-sweeps`` sweeps, then ``--per`` states per chain over ``--sweeps`` sweeps) with
@@ -33,6 +34,10 @@ seed, on 15 x 50, 15 x 200, 15 x 1000 and 50 x 100 by default; the cone engine o
 where its estimated cost is below ``--cone-budget`` CPU seconds.  It prints the CPU
 seconds per effective sample of the bottom layer's charges and of the P(f) bins, the
 sweeps per effective sample, and the growth exponents with the number of beads.
+``--overrelax A [A ...]`` runs every engine with each of these reflection
+probabilities (``UniformSampler(overrelax=A)``), from the same seed in the same run
+(default: the sampler's default only); ``--engine-list table`` leaves the cone
+engine out.
 
 ``--schedules`` compares, on each size, the fixed schedule of earlier versions (thin one
 sweep, burn-in 100 sweeps) with the default, measured one (``thin=None``) for
@@ -57,7 +62,7 @@ from granlp.check import check
 from granlp.diagnostics import summarize
 from granlp.samplers import _hitrun as H
 from granlp.diagnostics import ConvergenceWarning
-from granlp.samplers.uniform import DEFAULT_COMPENSATION, DIRECTIONS, UniformSampler, halfspaces
+from granlp.samplers.uniform import DEFAULT_COMPENSATION, DEFAULT_OVERRELAX, DIRECTIONS, UniformSampler, halfspaces
 
 __all__ = ["shear_matrix", "response_decay", "granlp_run", "hopsy_run", "report", "schedule_run", "engine_run",
            "probe_ms_per_sweep", "engines_table", "main"]
@@ -218,13 +223,14 @@ def schedule_run(problem, count, seed, **options):
             "cpu_per_ess": cpu / d["min_ess_bulk"], "tuned": d.get("tuned")}
 
 
-def engine_run(problem, engine, chains, sweeps, per, burn_sweeps, seed):
+def engine_run(problem, engine, chains, sweeps, per, burn_sweeps, seed, overrelax=DEFAULT_OVERRELAX):
     """The sampler's own chains with one engine and a fixed schedule; cost per effective sample.
 
     ``burn_sweeps`` sweeps discarded, then ``per`` states stored per chain, one every
     ``sweeps // per`` sweeps.  The diagnosed quantities are the charges of four beads of
     the bottom layer and the bottom half's P(f) bins; the CPU seconds are those of the
-    chains (burn-in included, compilation excluded).
+    chains (burn-in included, compilation excluded).  ``overrelax``: the
+    probability of a reflected move (``UniformSampler(overrelax=...)``).
 
     Returns
     -------
@@ -237,7 +243,8 @@ def engine_run(problem, engine, chains, sweeps, per, burn_sweeps, seed):
     D, W = problem.shape
     every = max(1, sweeps // per)
     beads = [(D - 1, i) for i in sorted({0, W // 4, W // 2, (3 * W) // 4})]
-    s = UniformSampler(problem, chains=chains, thin=every * N, burn_in=burn_sweeps * N, engine=engine, beads=beads)
+    s = UniformSampler(problem, chains=chains, thin=every * N, burn_in=burn_sweeps * N, engine=engine, beads=beads,
+                       overrelax=overrelax)
     s._warm()
     res = s.run_chains(per, seed=seed)
     d = res.diagnostics
@@ -246,16 +253,16 @@ def engine_run(problem, engine, chains, sweeps, per, burn_sweeps, seed):
     bins = min(v["ess_bulk"] for k, v in q.items() if k.startswith("P("))
     cpu = d["cpu_seconds"]
     total_sweeps = chains * (burn_sweeps + per * every)
-    return {"engine": s.engine_used, "cpu_seconds": cpu, "ms_per_sweep": 1e3 * cpu / total_sweeps,
+    return {"engine": s.engine_used, "overrelax": overrelax, "cpu_seconds": cpu, "ms_per_sweep": 1e3 * cpu / total_sweeps,
             "max_rhat": d["max_rhat"], "ess_charges": ch, "ess_bins": bins,
             "cpu_per_ess_charges": cpu / ch, "cpu_per_ess_bins": cpu / bins,
             "sweeps_per_ess": chains * per * every / min(ch, bins)}
 
 
-def probe_ms_per_sweep(problem, engine, seed, sweeps=2):
+def probe_ms_per_sweep(problem, engine, seed, sweeps=2, overrelax=DEFAULT_OVERRELAX):
     """CPU milliseconds per sweep of one chain of ``engine`` over ``sweeps`` sweeps (compilation excluded)."""
     N = problem.n_beads
-    s = UniformSampler(problem, chains=1, thin=N, burn_in=0, engine=engine)
+    s = UniformSampler(problem, chains=1, thin=N, burn_in=0, engine=engine, overrelax=overrelax)
     s._warm()
     st = s.start_chain(np.random.SeedSequence(seed))
     c0 = time.process_time()
@@ -263,46 +270,69 @@ def probe_ms_per_sweep(problem, engine, seed, sweeps=2):
     return 1e3 * (time.process_time() - c0) / sweeps
 
 
-def engines_table(sizes, mu, chains, sweeps, per, burn_sweeps, seed, cone_budget):
-    """Print the engines' cost per effective sample on each size and the growth exponents with N."""
+def engines_table(sizes, mu, chains, sweeps, per, burn_sweeps, seed, cone_budget, overrelax=(DEFAULT_OVERRELAX,),
+                  engines=("table", "cone")):
+    """Print the engines' cost per effective sample on each size and the growth exponents with N.
+
+    Every engine of ``engines`` runs with every reflection probability of
+    ``overrelax`` from the same seed; the cone engine only where a 2-sweep probe
+    says it takes at most ``cone_budget`` CPU seconds.
+
+    Returns
+    -------
+    dict
+        ``{(width, depth): {(engine, overrelax): engine_run result}}``.
+    """
     print(f"uniform sampler engines: mu = {mu}, {chains} chains, {burn_sweeps} burn-in sweeps, {per} stored per "
-          f"chain over {sweeps} sweeps; CPU s per effective sample (smallest bulk ESS of 4 bottom-layer charges / "
-          "of the bottom half's P(f) bins), CPU of the chains incl. burn-in, one core", flush=True)
-    print(f"  {'slab':>9s} {'engine':>6s} {'ms/sweep':>9s} {'s/ESS C':>9s} {'s/ESS P(f)':>10s} {'sweeps/ESS':>10s} "
-          f"{'R-hat':>6s} {'CPU s':>8s}")
+          f"chain over {sweeps} sweeps, seed {seed}; CPU s per effective sample (smallest bulk ESS of 4 bottom-layer "
+          "charges / of the bottom half's P(f) bins), CPU of the chains incl. burn-in, one core", flush=True)
+    print(f"  {'slab':>9s} {'engine':>6s} {'reflect':>7s} {'ms/sweep':>9s} {'s/ESS C':>9s} {'s/ESS P(f)':>10s} "
+          f"{'ESS C':>7s} {'ESS P(f)':>8s} {'sweeps/ESS':>10s} {'R-hat':>6s} {'CPU s':>8s}")
     rows = {}
     for size in sizes:
         W, D = (int(x) for x in size.lower().split("x"))
         pr = Problem.create(slab(W, D), mu)
         out = {}
-        for engine in ("table", "cone"):
-            if engine == "cone" and "table" in out:
+        for engine in engines:
+            if engine == "cone" and any(k[0] == "table" for k in out):
                 # estimate the cone engine's cost from a few sweeps before committing to it
                 ms = probe_ms_per_sweep(pr, "cone", seed)
-                est = ms * chains * (burn_sweeps + sweeps) / 1e3
+                est = ms * chains * (burn_sweeps + sweeps) / 1e3 * len(overrelax)
                 if est > cone_budget:
-                    print(f"  {W:>4d}x{D:<4d} {'cone':>6s} {ms:9.1f}   (2 sweeps; not run: about {est:.0f} CPU s "
-                          f"> --cone-budget {cone_budget:g})", flush=True)
+                    print(f"  {W:>4d}x{D:<4d} {'cone':>6s} {'':>7s} {ms:9.1f}   (2 sweeps; not run: about "
+                          f"{est:.0f} CPU s > --cone-budget {cone_budget:g})", flush=True)
                     continue
-            r = engine_run(pr, engine, chains, sweeps, per, burn_sweeps, seed)
-            out[engine] = r
-            print(f"  {W:>4d}x{D:<4d} {r['engine']:>6s} {r['ms_per_sweep']:9.1f} {r['cpu_per_ess_charges']:9.3g} "
-                  f"{r['cpu_per_ess_bins']:10.3g} {r['sweeps_per_ess']:10.3g} {r['max_rhat']:6.3f} "
-                  f"{r['cpu_seconds']:8.1f}", flush=True)
-        if "cone" in out:
-            print(f"  {'':>9s} ratio cone / table: {out['cone']['ms_per_sweep'] / out['table']['ms_per_sweep']:.2f} "
-                  f"per sweep, {out['cone']['cpu_per_ess_charges'] / out['table']['cpu_per_ess_charges']:.2f} per "
-                  "effective sample of the charges", flush=True)
+            for a in overrelax:
+                r = engine_run(pr, engine, chains, sweeps, per, burn_sweeps, seed, overrelax=a)
+                out[(r["engine"], a)] = r
+                print(f"  {W:>4d}x{D:<4d} {r['engine']:>6s} {a:7.3g} {r['ms_per_sweep']:9.1f} "
+                      f"{r['cpu_per_ess_charges']:9.3g} {r['cpu_per_ess_bins']:10.3g} {r['ess_charges']:7.1f} "
+                      f"{r['ess_bins']:8.1f} {r['sweeps_per_ess']:10.3g} {r['max_rhat']:6.3f} "
+                      f"{r['cpu_seconds']:8.1f}", flush=True)
+        for a in overrelax:
+            if ("cone", a) in out and ("table", a) in out:
+                c, t = out[("cone", a)], out[("table", a)]
+                print(f"  {'':>9s} reflect {a:g}, ratio cone / table: {c['ms_per_sweep'] / t['ms_per_sweep']:.2f} "
+                      f"per sweep, {c['cpu_per_ess_charges'] / t['cpu_per_ess_charges']:.2f} per effective sample "
+                      "of the charges", flush=True)
+        for engine in engines:
+            base = out.get((engine, overrelax[0]))
+            for a in overrelax[1:]:
+                r = out.get((engine, a))
+                if base is not None and r is not None:
+                    print(f"  {'':>9s} {engine}, reflect {a:g} / {overrelax[0]:g}: CPU s per ESS "
+                          f"{r['cpu_per_ess_charges'] / base['cpu_per_ess_charges']:.2f} (charges), "
+                          f"{r['cpu_per_ess_bins'] / base['cpu_per_ess_bins']:.2f} (P(f) bins)", flush=True)
         rows[(W, D)] = out
-    for engine in ("table", "cone"):
+    for key in sorted({k for out in rows.values() for k in out}):
         for W in sorted({w for w, _ in rows}):
-            pts = [(w * d, rows[(w, d)][engine]) for (w, d) in rows if w == W and engine in rows[(w, d)]]
+            pts = [(w * d, rows[(w, d)][key]) for (w, d) in rows if w == W and key in rows[(w, d)]]
             if len(pts) >= 2:
                 n = np.log([p[0] for p in pts])
-                for key, label in (("ms_per_sweep", "ms per sweep"), ("cpu_per_ess_charges", "s per ESS (C)"),
-                                   ("cpu_per_ess_bins", "s per ESS (P(f))")):
-                    slope = np.polyfit(n, np.log([p[1][key] for p in pts]), 1)[0]
-                    print(f"  growth with N at width {W}, {engine}: {label} ~ N^{slope:.2f}")
+                for k, label in (("ms_per_sweep", "ms per sweep"), ("cpu_per_ess_charges", "s per ESS (C)"),
+                                 ("cpu_per_ess_bins", "s per ESS (P(f))"), ("sweeps_per_ess", "sweeps per ESS")):
+                    slope = np.polyfit(n, np.log([p[1][k] for p in pts]), 1)[0]
+                    print(f"  growth with N at width {W}, {key[0]}, reflect {key[1]:g}: {label} ~ N^{slope:.2f}")
     return rows
 
 
@@ -339,11 +369,17 @@ def main(argv=None):
                          "--sizes (default here 15x50 15x200 15x1000 50x100)")
     ap.add_argument("--cone-budget", type=float, default=3600.0,
                     help="with --engines: skip the cone engine where it would take more CPU seconds (default 3600)")
+    ap.add_argument("--overrelax", type=float, nargs="+", default=[DEFAULT_OVERRELAX],
+                    help="with --engines: reflection probabilities to compare in the same run (default: the "
+                         "sampler's default)")
+    ap.add_argument("--engine-list", nargs="+", choices=("table", "cone"), default=["table", "cone"],
+                    help="with --engines: the engines to run (default both)")
     args = ap.parse_args(argv)
     if args.engines:
         warnings.simplefilter("ignore", ConvergenceWarning)
-        engines_table(args.sizes or ["15x50", "15x200", "15x1000", "50x100"], args.mu, args.chains, args.sweeps, args.per, args.burn_sweeps, args.seed,
-                      args.cone_budget)
+        engines_table(args.sizes or ["15x50", "15x200", "15x1000", "50x100"], args.mu, args.chains, args.sweeps,
+                      args.per, args.burn_sweeps, args.seed, args.cone_budget, overrelax=tuple(args.overrelax),
+                      engines=tuple(args.engine_list))
         return 0
     args.sizes = args.sizes or ["15x50", "25x100"]
     if args.response:

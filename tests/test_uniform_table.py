@@ -43,7 +43,7 @@ def _chain(pr, tail=None, sweeps=3, seed=2):
     u = st["u"].copy()
     out = np.zeros((sweeps,) + mask.shape)
     H.table_chain((mask, ul, ur, True, lid, w), coef, (G, t if tail is None else tail, gb), blocks,
-                  s.compensation, np.random.default_rng(seed), u, (0, sweeps, 1), out)
+                  (s.compensation, 0.0), np.random.default_rng(seed), u, (0, sweeps, 1), out)
     return out, s
 
 
@@ -74,7 +74,7 @@ def test_tabulated_response_is_the_layer_recursion():
         f[3][:] = 0.5 * (a1 + b1) * 1e6
         f[4][:] = 0.5 * (a2 + b2) * 1e6
         before = [x.copy() for x in f]
-        H.coordinate_step(mask, ul, ur, True, coef, s.compensation, z0, i0, np.random.default_rng(z0), tuple(f), tuple(d))
+        H.coordinate_step(mask, ul, ur, True, coef, s.compensation, 0.0, z0, i0, np.random.default_rng(z0), tuple(f), tuple(d))
         t = f[0][z0, i0]
         assert abs(t) > 1.0
         dq1, dq2, ds1, ds2 = ((f[k] - before[k]) / t for k in (1, 2, 3, 4))

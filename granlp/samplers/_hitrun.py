@@ -28,6 +28,9 @@ Kernels
 :func:`hitrun_step`
     Full-direction hit-and-run: ``dp = scale * N(0, 1) + lam dC``, response and chord
     in one pass, then the update: ``O(N)``.
+:func:`chord_point`
+    The new point on a move's chord: uniform, or (overrelaxation) the current
+    point reflected about the chord's midpoint.
 :func:`coordinate_step`
     Coordinate hit-and-run on one bead: the response lives in the bead's downstream
     cone only (rows ``z0 + j``, columns ``i0 - j .. i0``), cost = size of the cone.
@@ -55,7 +58,7 @@ from ..equations import N_VCOEF, vertex_split
 
 __all__ = ["forward", "min_slack", "hitrun_step", "coordinate_step", "run_chain", "chain_kernel", "frictionless_kernel",
            "bead_coefficients", "N_COEF", "HITRUN", "COORDINATE", "MIXED", "forward_sheared", "sheared_of_p",
-           "response_tables", "law_slacks", "table_sweep", "table_chain", "N_LAW", "CERT_MARGIN"]
+           "response_tables", "law_slacks", "table_sweep", "table_chain", "N_LAW", "CERT_MARGIN", "chord_point"]
 
 #: Direction kinds of :func:`run_chain`.
 HITRUN, COORDINATE, MIXED = 0, 1, 2
@@ -197,6 +200,22 @@ def _bound(g0, g1, tmin, tmax):
 
 
 @numba.njit(cache=True, inline="always")
+def chord_point(tmin, tmax, overrelax, rng):
+    """The step ``t`` of a move on the chord ``[tmin, tmax]`` of the line through the current point (``t = 0``).
+
+    With probability ``overrelax`` the reflection of the current point about the
+    chord's midpoint, ``t = tmin + tmax``; otherwise a uniform point of the chord.
+    Both leave the uniform law on the chord invariant and are reversible (the
+    reflection is a measure-preserving involution of the chord), so is their
+    mixture; the uniform part keeps the chain irreducible (``overrelax < 1``).
+    With ``overrelax = 0`` it draws one number, as the moves always did.
+    """
+    if overrelax > 0.0 and rng.random() < overrelax:
+        return tmin + tmax
+    return tmin + (tmax - tmin) * rng.random()
+
+
+@numba.njit(cache=True, inline="always")
 def _bead_bounds(x, dx, cone, tmin, tmax):
     # contact law at one bead, x = (q1, q2, s1, s2) moving by t dx = t (d1, d2, e1, e2),
     # cone = (a1, b1, a2, b2): a1 q1 <= s1 <= b1 q1, a2 q2 <= s2 <= b2 q2, q >= 0.
@@ -268,7 +287,7 @@ def min_slack(mask, coef, q1, q2, s1, s2):
 
 
 @numba.njit(cache=True)
-def hitrun_step(mask, ul, ur, coef, scale, lam, rng, f, d):
+def hitrun_step(mask, ul, ur, coef, scale, lam, overrelax, rng, f, d):
     """One full-direction hit-and-run step; returns the chord length ``tmax - tmin``.
 
     ``f = (p, q1, q2, s1, s2)`` is the state (updated in place), ``d = (dp, d1, d2,
@@ -277,7 +296,8 @@ def hitrun_step(mask, ul, ur, coef, scale, lam, rng, f, d):
     ``dp = scale * N(0, 1) + lam dC`` on every bead (``scale``: the rescaling of the
     coordinates, ``lam``: their shear, see :func:`run_chain`), response
     ``(d1, d2, e1, e2) = (dq1, dq2, ds1, ds2)`` computed (``dq1 = dv1 + kappa dp``)
-    and bounded in the same pass, then ``t`` uniform on the chord.
+    and bounded in the same pass, then ``t`` on the chord (:func:`chord_point`:
+    uniform, or with probability ``overrelax`` the reflection about its midpoint).
     """
     p, q1, q2, s1, s2 = f
     dp, d1, d2, e1, e2 = d
@@ -301,7 +321,7 @@ def hitrun_step(mask, ul, ur, coef, scale, lam, rng, f, d):
             tmin, tmax = _bounds_at(coef, f, z, i, (v1, v2, y1, y2), tmin, tmax)
     if not (tmax > tmin) or not math.isfinite(tmax - tmin):
         return 0.0
-    t = tmin + (tmax - tmin) * rng.random()
+    t = chord_point(tmin, tmax, overrelax, rng)
     for z in range(D):
         for i in range(W):
             if mask[z, i]:
@@ -324,7 +344,7 @@ def _cone_col(i0, c, W, cyclic):
 
 
 @numba.njit(cache=True)
-def coordinate_step(mask, ul, ur, cyclic, coef, lam, z0, i0, rng, f, d):
+def coordinate_step(mask, ul, ur, cyclic, coef, lam, overrelax, z0, i0, rng, f, d):
     """Coordinate hit-and-run on bead ``(z0, i0)``; returns the chord length.
 
     ``f = (p, q1, q2, s1, s2)`` is the state (updated in place), ``d = (dp, d1, d2,
@@ -335,7 +355,9 @@ def coordinate_step(mask, ul, ur, cyclic, coef, lam, z0, i0, rng, f, d):
     ``dp = lam dC`` (see :func:`run_chain`).  The response below it lives in its
     downstream cone, rows ``z0 + j`` and columns ``i0 - j .. i0`` (lower-right of
     ``(z, i)`` is ``(z+1, i)``, lower-left ``(z+1, i-1)``).  The response arrays must
-    be zero on entry; they are zero again on exit.
+    be zero on entry; they are zero again on exit.  The new ``u`` is a uniform point
+    of the chord, or with probability ``overrelax`` the reflection of the current
+    one about the chord's midpoint (:func:`chord_point`).
     """
     p, q1, q2, s1, s2 = f
     dp, d1, d2, e1, e2 = d
@@ -372,7 +394,7 @@ def coordinate_step(mask, ul, ur, cyclic, coef, lam, z0, i0, rng, f, d):
     ok = tmax > tmin and math.isfinite(tmax - tmin)
     t = 0.0
     if ok:
-        t = tmin + (tmax - tmin) * rng.random()
+        t = chord_point(tmin, tmax, overrelax, rng)
     for z in range(z0, D):
         j = z - z0
         n = j + 1 if j + 1 < W else W
@@ -394,7 +416,7 @@ def coordinate_step(mask, ul, ur, cyclic, coef, lam, z0, i0, rng, f, d):
 
 
 def run_chain(mask, ul, ur, cyclic, lid, w, coef, scale, lam, beads_z, beads_i, kind, rng,
-              p, n_burn, n_keep, thin, refresh, out_p):
+              p, n_burn, n_keep, thin, refresh, out_p, overrelax=0.0):
     """Run one chain from ``p`` (modified in place); store every ``thin``-th ``p`` after burn-in.
 
     A plain-Python entry point that packs its arguments for :func:`chain_kernel`.
@@ -426,24 +448,31 @@ def run_chain(mask, ul, ur, cyclic, lid, w, coef, scale, lam, beads_z, beads_i, 
         Recompute the forces from ``p`` every ``refresh`` steps.
     out_p : float array ``(n_keep, depth, width)``
         Receives the stored ``p``.
+    overrelax : float
+        Probability that a move reflects the point about the chord's midpoint
+        instead of drawing it uniformly (:func:`chord_point`; 0: every move uniform,
+        the chains of earlier versions bit for bit).
 
     Returns
     -------
     int
         Number of steps with a zero-length chord (a stuck step; 0 in a healthy run).
     """
-    return chain_kernel((mask, ul, ur, bool(cyclic), lid, float(w)), coef, scale, float(lam), (beads_z, beads_i),
-                        int(kind), rng, p, (int(n_burn), int(n_keep), int(thin), int(refresh)), out_p)
+    return chain_kernel((mask, ul, ur, bool(cyclic), lid, float(w)), coef, scale, (float(lam), float(overrelax)),
+                        (beads_z, beads_i), int(kind), rng, p, (int(n_burn), int(n_keep), int(thin), int(refresh)),
+                        out_p)
 
 
 @numba.njit(cache=True)
-def chain_kernel(grid, coef, scale, lam, beads, kind, rng, p, counts, out_p):
+def chain_kernel(grid, coef, scale, move, beads, kind, rng, p, counts, out_p):
     """Compiled engine of :func:`run_chain`.
 
-    ``grid = (mask, ul, ur, cyclic, lid, w)``, ``beads = (beads_z, beads_i)``,
-    ``counts = (n_burn, n_keep, thin, refresh)``; the rest as in :func:`run_chain`.
+    ``grid = (mask, ul, ur, cyclic, lid, w)``, ``move = (lam, overrelax)``, ``beads =
+    (beads_z, beads_i)``, ``counts = (n_burn, n_keep, thin, refresh)``; the rest as
+    in :func:`run_chain`.
     """
     mask, ul, ur, cyclic, lid, w = grid
+    lam, overrelax = move
     beads_z, beads_i = beads
     n_burn, n_keep, thin, refresh = counts
     D, W = mask.shape
@@ -458,7 +487,7 @@ def chain_kernel(grid, coef, scale, lam, beads, kind, rng, p, counts, out_p):
     for step in range(total):
         full = kind == HITRUN or (kind == MIXED and rng.random() * nb < 1.0)
         if full:
-            L = hitrun_step(mask, ul, ur, coef, scale, lam, rng, f, d)
+            L = hitrun_step(mask, ul, ur, coef, scale, lam, overrelax, rng, f, d)
             # hitrun_step leaves (d, e) filled: clear them for the coordinate kernel
             if kind == MIXED:
                 for a in d:
@@ -467,7 +496,7 @@ def chain_kernel(grid, coef, scale, lam, beads, kind, rng, p, counts, out_p):
             k = int(rng.random() * nb)
             if k >= nb:
                 k = nb - 1
-            L = coordinate_step(mask, ul, ur, cyclic, coef, lam, beads_z[k], beads_i[k], rng, f, d)
+            L = coordinate_step(mask, ul, ur, cyclic, coef, lam, overrelax, beads_z[k], beads_i[k], rng, f, d)
         if L <= 0.0:
             stuck += 1
         if (step + 1) % refresh == 0:
@@ -632,7 +661,7 @@ def _sync_bead(G, z, i, S, lz, li, lt, start, stop, W):
 
 
 @numba.njit(cache=True)
-def table_sweep(grid, coef, tables, blocks, lam, rng, u, f, work):
+def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
     """One sweep of exact coordinate moves over a regular cyclic slab, row by row; returns the stuck moves.
 
     ``blocks = (rows, first, bz, bi)``: the beads of row ``r`` are ``(bz[j], bi[j])``
@@ -656,8 +685,8 @@ def table_sweep(grid, coef, tables, blocks, lam, rng, u, f, work):
     over in one comparison when the same holds with the row's smallest values and
     ``tail[z - z0]``; otherwise its beads are tested one by one, and the others
     brought up to date and bounded law by law.  So the chord is the one the
-    law-by-law walk of the whole cone gives.  ``t`` is then drawn uniformly on it,
-    as in :func:`coordinate_step`.
+    law-by-law walk of the whole cone gives.  ``t`` is then drawn on it as in
+    :func:`coordinate_step` (:func:`chord_point`, ``move = (lam, overrelax)``).
 
     ``u`` is the state, ``f = (p, q1, q2, s1, s2)`` its network (exact on entry
     and on exit); ``work = (S, mbead, mrow, tbead, trow, abead, lz, li, lt)``, with
@@ -667,6 +696,7 @@ def table_sweep(grid, coef, tables, blocks, lam, rng, u, f, work):
     G, tail, gbead = tables
     rows, first, bz, bi = blocks
     S, mbead, mrow, tbead, trow, abead, lz, li, lt = work
+    lam, overrelax = move
     D, W = mask.shape
     c1 = 1.0 + CERT_MARGIN
     stuck = 0
@@ -723,7 +753,7 @@ def table_sweep(grid, coef, tables, blocks, lam, rng, u, f, work):
                 if not (tmax > tmin and math.isfinite(tmax - tmin)):
                     stuck += 1
                     continue
-                t = tmin + (tmax - tmin) * rng.random()
+                t = chord_point(tmin, tmax, overrelax, rng)
                 u[z0, i0] += t
                 lz[nlog] = z0
                 li[nlog] = i0
@@ -736,13 +766,16 @@ def table_sweep(grid, coef, tables, blocks, lam, rng, u, f, work):
 
 
 @numba.njit(cache=True)
-def table_chain(grid, coef, tables, blocks, lam, rng, u, counts, out_p):
+def table_chain(grid, coef, tables, blocks, move, rng, u, counts, out_p):
     """A chain of :func:`table_sweep` sweeps from the sheared state ``u`` (in place).
 
-    ``counts = (n_burn, n_keep, thin)`` in sweeps; ``out_p[k]`` receives the ``p``
-    of the ``k``-th stored state.  Returns ``(stuck moves, p at the end)``.
+    ``move = (lam, overrelax)``: the shear of the coordinates and the probability of
+    a reflected move (:func:`chord_point`).  ``counts = (n_burn, n_keep, thin)`` in
+    sweeps; ``out_p[k]`` receives the ``p`` of the ``k``-th stored state.  Returns
+    ``(stuck moves, p at the end)``.
     """
     mask, ul, ur, cyclic, lid, w = grid
+    lam = move[0]
     rows, first, bz, bi = blocks
     n_burn, n_keep, thin = counts
     D, W = mask.shape
@@ -758,7 +791,7 @@ def table_chain(grid, coef, tables, blocks, lam, rng, u, counts, out_p):
     stuck = 0
     kept = 0
     for sweep in range(n_burn + n_keep * thin):
-        stuck += table_sweep(grid, coef, tables, blocks, lam, rng, u, f, work)
+        stuck += table_sweep(grid, coef, tables, blocks, move, rng, u, f, work)
         if sweep >= n_burn and (sweep - n_burn + 1) % thin == 0:
             out_p[kept] = f[0]
             kept += 1

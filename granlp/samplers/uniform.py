@@ -58,10 +58,10 @@ uniform:
    direction (:mod:`granlp.samplers._hitrun`), so the allowed ``t`` are exactly the
    interval ``[tmin, tmax]`` (a constraint is skipped only when
    ``g0 >= |g1| max(-tmin, tmax)``, i.e. when it cannot shorten the chord), and
-   ``t`` is drawn uniformly on it.  The transition density on the line is
+   ``t`` is drawn uniformly on it (or reflected, "Moves" below).  The transition density on the line is
    ``1 / (tmax - tmin)``, symmetric in the two end points, so each move is
    reversible with respect to the uniform law on ``P``, and so is any
-   state-independent mixture of moves (``mixed``).  On a full-dimensional bounded
+   state-independent mixture of moves (``mixed``, ``overrelax``).  On a full-dimensional bounded
    convex polytope coordinate and full hit-and-run are irreducible and aperiodic
    (Smith 1984), so the chains converge to that law.
 
@@ -99,6 +99,18 @@ Moves
     tightest of all ``6 N`` constraints).
 ``direction="mixed"``
     At each step, a full direction with probability ``1/N``, a coordinate otherwise.
+
+Overrelaxation (``overrelax``): with probability ``a`` a move does not draw its
+point uniformly on the chord ``[tmin, tmax]`` (the current point at ``t = 0``) but
+reflects the current point about the chord's midpoint, ``t = tmin + tmax``.  The
+chord is a function of the line, not of the point on it, so the reflection is an
+involution of the chord that preserves its length measure: it is reversible with
+respect to the uniform law on the chord, hence on ``P``.  The choice between the
+two is made with a state-independent coin, so the mixture is reversible too, and
+the uniform move (probability ``1 - a > 0``) keeps it irreducible and aperiodic.
+Reflected moves are negatively correlated with the previous position, which cuts
+the random-walk behaviour of long, thin directions of ``P`` (the slow modes of the
+charges); ``a = 0`` is plain hit-and-run, the chains of earlier versions bit for bit.
 
 Engines of the coordinate moves
 -------------------------------
@@ -230,7 +242,8 @@ from . import _hitrun as H
 from .base import ChainSampler
 
 __all__ = ["UniformSampler", "ConvergenceWarning", "frictionless_p", "halfspaces", "free_parameters",
-           "DIRECTIONS", "STARTS", "ENGINES", "DEFAULT_F_BINS", "DEFAULT_COMPENSATION", "TABLE_BLOCK_ROWS"]
+           "DIRECTIONS", "STARTS", "ENGINES", "DEFAULT_F_BINS", "DEFAULT_COMPENSATION", "TABLE_BLOCK_ROWS",
+           "DEFAULT_OVERRELAX"]
 
 #: Starting-point strategies (module docstring, "Start").
 STARTS = ("auto", "builder", "centre", "lp")
@@ -242,6 +255,8 @@ ENGINES = ("auto", "table", "cone")
 TABLE_BLOCK_ROWS = 1
 #: Default compensation ``lambda`` of the sheared coordinates ``u`` (``dp = du + lambda dC``).
 DEFAULT_COMPENSATION = 0.5 / TAN
+#: Default probability that a move reflects the point about its chord's midpoint (module docstring, "Moves").
+DEFAULT_OVERRELAX = 0.0
 #: Bin edges of ``f`` whose occupation fractions are diagnosed (P(f) histogram).
 DEFAULT_F_BINS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, math.inf)
 
@@ -397,15 +412,21 @@ class UniformSampler(ChainSampler):
         sweeps), ``"cone"`` (the whole downstream cone at every move), ``"auto"``
         (default: ``"table"`` wherever it applies).  The engine in use is
         ``engine_used``.
+    overrelax : float
+        Probability in ``[0, 1)`` that a move puts the point at the reflection of the
+        current one about the chord's midpoint instead of a uniform point of the
+        chord (module docstring, "Moves"; default :data:`DEFAULT_OVERRELAX`).  Every
+        move kind and engine.
     """
 
     name = "uniform"
 
     def __init__(self, problem, chains=4, thin=None, burn_in=None, direction="coordinate", scaling="layer",
                  start="auto", refresh=None, beads=None, f_bins=None, rhat_warn=1.01,
-                 compensation=DEFAULT_COMPENSATION, engine="auto"):
+                 compensation=DEFAULT_COMPENSATION, engine="auto", overrelax=DEFAULT_OVERRELAX):
         super().__init__(problem)
         self.compensation = float(compensation)
+        self.overrelax = float(overrelax)
         if direction not in DIRECTIONS:
             raise InvalidParameterError(f"direction must be one of {tuple(DIRECTIONS)}, got {direction!r}")
         if engine not in ENGINES:
@@ -494,7 +515,7 @@ class UniformSampler(ChainSampler):
         """
         thin, burn = (None, self._requested["burn_in"]) if self.adaptive else (self.thin, self.burn_in)
         return {"chains": self.chains, "thin": thin, "burn_in": burn, "direction": self.direction,
-                "compensation": self.compensation, "engine": self.engine,
+                "compensation": self.compensation, "engine": self.engine, "overrelax": self.overrelax,
                 "scaling": self.scaling, "start": self.start, "refresh": self.refresh,
                 "beads": self.beads, "f_bins": list(self.f_bins)}
 
@@ -516,6 +537,9 @@ class UniformSampler(ChainSampler):
         Option("engine", str, "auto", "how coordinate moves are computed: response tables with the far rows "
                "brought up to date only where they could bound the chord (table; regular cyclic slabs), the whole "
                "downstream cone at every move (cone), or table wherever it applies (auto)", choices=ENGINES),
+        Option("overrelax", float, DEFAULT_OVERRELAX, "probability that a move reflects the point about the "
+               "midpoint of its chord instead of drawing it uniformly on the chord (overrelaxation)", low=0.0,
+               high=1.0, high_open=True),
         Option("refresh", int, None, "steps between recomputations of the forces from p", unit="steps", low=1,
                none="10 x the number of beads", cli=False),
         Option("rhat_warn", float, 1.01, "largest R-hat without a warning", low=1.0, cli=False),
@@ -832,7 +856,7 @@ class UniformSampler(ChainSampler):
         t0, c0 = time.perf_counter(), time.process_time()
         stuck = H.run_chain(mask, ul, ur, cyclic, lid, w, coef, self._scale(self._free), self.compensation, bz, bi,
                             DIRECTIONS[self.direction], state["rng"], p, int(n_burn), int(n_keep), self.thin,
-                            self.refresh, out)
+                            self.refresh, out, overrelax=self.overrelax)
         _account(state, int(n_burn) + int(n_keep) * self.thin, stuck, t0, c0)
         return out
 
@@ -856,8 +880,8 @@ class UniformSampler(ChainSampler):
         nb_sweeps, thin = -(-int(n_burn) // N), self.thin // N
         out = np.zeros((int(n_keep),) + mask.shape)
         t0, c0 = time.perf_counter(), time.process_time()
-        stuck, p = H.table_chain((mask, ul, ur, bool(cyclic), lid, w), coef, tables, blocks, lam, state["rng"], u,
-                                 (nb_sweeps, int(n_keep), thin), out)
+        stuck, p = H.table_chain((mask, ul, ur, bool(cyclic), lid, w), coef, tables, blocks, (lam, self.overrelax),
+                                 state["rng"], u, (nb_sweeps, int(n_keep), thin), out)
         state["u"] = u
         state["x"] = p
         _account(state, (nb_sweeps + int(n_keep) * thin) * N, stuck, t0, c0)
