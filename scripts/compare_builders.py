@@ -25,6 +25,13 @@ backtracking reweights the networks (a history that leads to failures is redrawn
 while the exact sampler draws each ``p`` uniformly on its conditional interval.
 
     python scripts/compare_builders.py [--networks 200] [--depth 200] [--mu 0.2 0.4 0.6] [--out DIR]
+
+``--files A.npz B.npz`` takes two ensembles already on disk instead (for example the
+same sampler before and after a change of its algorithm, written by ``granlp sample``)
+and prints the same table for them, with no sampling: the piling is read from the
+files (both must have the same one).
+
+    python scripts/compare_builders.py --files old.npz new.npz [--labels old new]
 """
 
 import argparse
@@ -97,6 +104,51 @@ def run(sampler, n, seed):
     return nets, (time.perf_counter() - t0) / n
 
 
+def print_table(res, names, keys):
+    """Print the statistics of two ensembles side by side, their difference in combined errors, KS, cost."""
+    a_name, b_name = names
+    print(f"{'quantity':>16} {a_name:>22} {b_name:>22} {'diff/err':>9}")
+    for k in keys:
+        (a, ea), (b, eb) = res[a_name]["row"][k], res[b_name]["row"][k]
+        z = (b - a) / np.hypot(ea, eb) if np.hypot(ea, eb) > 0 else np.nan
+        print(f"{k:>16} {a:13.5f} +- {ea:7.5f} {b:13.5f} +- {eb:7.5f} {z:9.1f}")
+    d = ks(res[a_name]["f"], res[b_name]["f"])
+    print(f"{'KS distance f':>16} {d:22.4f}   (beads pooled; not independent within a network)")
+    if all(res[n].get("t") for n in names):
+        print(f"{'s / network':>16} {res[a_name]['t']:22.5f} {res[b_name]['t']:22.5f} "
+              f"{res[b_name]['t'] / res[a_name]['t']:9.2f}x")
+    print(f"{'draws / bead':>16} {res[a_name]['draws']:22.3f} {res[b_name]['draws']:22.3f}")
+    print(f"{'fails|dead ends':>16} {res[a_name]['dead']:22.2f} {res[b_name]['dead']:22.2f}   (per network)")
+
+
+def result_of(nets, z0, seconds=None):
+    """The statistics, pooled ``f``, raw arrays and cost of one ensemble (bottom part from layer ``z0``)."""
+    st, fl, raw = stats_of(nets, z0)
+    eff = nets.effort
+    n_beads = nets.problem.n_beads
+    dead = eff.get("dead_ends", eff.get("failures"))
+    return {"row": summary(st), "f": fl, "t": seconds, "raw": raw,
+            "draws": float(np.mean(eff["draws"])) / n_beads if "draws" in eff else float("nan"),
+            "dead": float(np.mean(dead)) if dead is not None else float("nan")}
+
+
+def compare_files(paths, labels, keys):
+    """Compare two ensembles read from network files; returns ``{mu: results}`` for the figure."""
+    a, b = (gl.Networks.load(p) for p in paths)
+    if a.f.shape[1:] != b.f.shape[1:] or a.law.mu != b.law.mu:
+        raise SystemExit(f"--files: the two ensembles are not on the same piling "
+                         f"({a.f.shape[1:]} mu = {a.law.mu} vs {b.f.shape[1:]} mu = {b.law.mu})")
+    depth = a.f.shape[1]
+    z0 = depth // 2
+    print(f"{labels[0]} ({paths[0]}, {len(a)} networks) vs {labels[1]} ({paths[1]}, {len(b)} networks): "
+          f"statistics over layers z >= {z0}; value +- standard error over networks; "
+          f"'diff/err' = ({labels[1]} - {labels[0]}) / combined error")
+    res = {labels[0]: result_of(a, z0), labels[1]: result_of(b, z0)}
+    print(f"\nmu = {a.law.mu}")
+    print_table(res, labels, keys)
+    return {a.law.mu: res}
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--width", type=int, default=15)
@@ -106,12 +158,20 @@ def main():
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--fallback", default="exact", help="exact sampler's fallback (exact, the exact measure; or lp, certify, redraw)")
     ap.add_argument("--out", default="compare_builders_out", help="directory of the figures")
+    ap.add_argument("--files", nargs=2, metavar="NPZ", help="compare two network files instead of sampling")
+    ap.add_argument("--labels", nargs=2, default=None, help="names of the two files in the table (default A, B)")
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
+    keys = ["sigma_f", "P(f>2)", "P(f>3)", "P(f<0.2)", "<q~1>", "sd q~1"] + [f"<beta>(f={fc:g})" for fc in BETA_F]
+    if args.files:
+        names = tuple(args.labels or ("A", "B"))
+        curves = compare_files(args.files, names, keys)
+        plot(curves, names, args.out)
+        return
+    names = ("faithful", "exact")
     warm = gl.Problem.create(gl.slab(5, 5), 0.3)
     gl.SequentialBuilder(warm).build(np.random.default_rng(0))
     ExactSampler(warm).build(np.random.default_rng(0))
-    keys = ["sigma_f", "P(f>2)", "P(f>3)", "P(f<0.2)", "<q~1>", "sd q~1"] + [f"<beta>(f={fc:g})" for fc in BETA_F]
     curves = {}
     print(f"faithful builder vs exact sampler: {args.width} x {args.depth} slab, {args.networks} networks each, "
           f"statistics over layers z >= {args.depth // 2}; value +- standard error over networks; "
@@ -122,24 +182,15 @@ def main():
         res = {}
         for name, s in (("faithful", gl.SequentialBuilder(pb)), ("exact", ExactSampler(pb, fallback=args.fallback))):
             nets, tnet = run(s, args.networks, args.seed)
-            st, fl, raw = stats_of(nets, z0)
-            eff = nets.effort
-            res[name] = {"row": summary(st), "f": fl, "t": tnet, "draws": float(np.mean(eff["draws"])) / pb.n_beads,
-                         "dead": float(np.mean(eff["dead_ends"])) if "dead_ends" in eff else float(np.mean(eff["failures"])),
-                         "raw": raw}
+            res[name] = result_of(nets, z0, tnet)
         print(f"\nmu = {mu}")
-        print(f"{'quantity':>16} {'faithful':>22} {'exact':>22} {'diff/err':>9}")
-        for k in keys:
-            (a, ea), (b, eb) = res["faithful"]["row"][k], res["exact"]["row"][k]
-            z = (b - a) / np.hypot(ea, eb) if np.hypot(ea, eb) > 0 else np.nan
-            print(f"{k:>16} {a:13.5f} +- {ea:7.5f} {b:13.5f} +- {eb:7.5f} {z:9.1f}")
-        d = ks(res["faithful"]["f"], res["exact"]["f"])
-        print(f"{'KS distance f':>16} {d:22.4f}   (beads pooled; not independent within a network)")
-        print(f"{'s / network':>16} {res['faithful']['t']:22.5f} {res['exact']['t']:22.5f} "
-              f"{res['exact']['t'] / res['faithful']['t']:9.2f}x")
-        print(f"{'draws / bead':>16} {res['faithful']['draws']:22.3f} {res['exact']['draws']:22.3f}")
-        print(f"{'fails|dead ends':>16} {res['faithful']['dead']:22.2f} {res['exact']['dead']:22.2f}   (per network)")
+        print_table(res, names, keys)
         curves[mu] = res
+    plot(curves, names, args.out)
+
+
+def plot(curves, names, out):
+    """P(f) and <beta>(f) of the two ensembles, one column per mu, into ``out/compare_builders.png``."""
     try:
         import matplotlib
 
@@ -147,11 +198,12 @@ def main():
         import matplotlib.pyplot as plt
     except ImportError:
         return
-    fig, axes = plt.subplots(2, len(args.mu), figsize=(4.2 * len(args.mu), 7), squeeze=False)
+    mus = list(curves)
+    fig, axes = plt.subplots(2, len(mus), figsize=(4.2 * len(mus), 7), squeeze=False)
     edges = np.linspace(0, 6, 61)
     bedges = np.arange(0.1, 5.0, 0.2)
-    for c, mu in enumerate(args.mu):
-        for name, style in (("faithful", "-"), ("exact", "--")):
+    for c, mu in enumerate(mus):
+        for name, style in zip(names, ("-", "--")):
             r = curves[mu][name]
             h, _ = np.histogram(r["f"], bins=edges, density=True)
             cen = 0.5 * (edges[1:] + edges[:-1])
@@ -173,7 +225,7 @@ def main():
         axes[0, c].legend()
         axes[1, c].legend()
     fig.tight_layout()
-    path = os.path.join(args.out, "compare_builders.png")
+    path = os.path.join(out, "compare_builders.png")
     fig.savefig(path, dpi=110)
     print(f"\nfigure: {path}")
 
