@@ -93,3 +93,17 @@ def test_no_raw_markup_in_help():
     texts = [parser.format_help()] + [s.format_help() for s in subs.values()] + [s.description or "" for s in subs.values()]
     for t in texts:
         assert "``" not in t and ":mod:" not in t and ":func:" not in t
+
+
+def test_python_m_granlp_is_the_command_line():
+    # ``python -m granlp`` is the ``granlp`` entry point: same sub-commands, same exit codes
+    env = dict(os.environ)
+    env.setdefault("PYTHONPATH", os.pathsep.join(p for p in sys.path if p))
+    ok = subprocess.run([sys.executable, "-m", "granlp", "--help"], capture_output=True, text=True, timeout=600, env=env)
+    assert ok.returncode == 0, ok.stderr
+    for command in ("sample", "check", "compare", "ensemble"):
+        assert command in ok.stdout
+    bad = subprocess.run([sys.executable, "-m", "granlp", "check", "/nonexistent/x.npz"], capture_output=True,
+                         text=True, timeout=600, env=env)
+    said = bad.stdout + bad.stderr
+    assert bad.returncode == 1 and "Traceback" not in said and "no such file" in said
