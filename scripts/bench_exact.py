@@ -5,7 +5,9 @@ Speed (default): CPU seconds per verified network (``sampler.run``, the shared c
 included) of the exact sampler with its defaults (the exact measure) and of the
 faithful builder, in the same process, on 15 x 1000 and 50 x 100 slabs at
 mu = 0.1, 0.2, 0.4, 0.6, their ratio, and per exact network the dead ends of the
-one-layer window, the membership tests, the LP solves and the whole-network LPs.
+one-layer window, the window repairs and the dead ends they handed over, the
+membership tests, the LP solves (and milliseconds per solve, wall time inside the
+solver calls) and the whole-network LPs.
 ``--baseline PATH`` measures the same rows with the granlp tree at ``PATH`` in a
 subprocess, interleaved row by row, and prints the speed-up.  One process: the
 figures are per core; other jobs on the machine perturb them (say so when quoting).
@@ -72,7 +74,9 @@ def table_row(width, depth, mu, n_exact, n_faithful, seed):
     e = nets.effort
     return {"faithful": tf, "exact": te, "dead_ends": float(np.mean(e["dead_ends"])),
             "membership_tests": float(np.mean(e.get("membership_tests", [0]))),
-            "lp_calls": float(np.mean(e["lp_calls"])), "lp_whole": float(np.mean(e.get("lp_whole", [0])))}
+            "lp_calls": float(np.mean(e["lp_calls"])), "lp_whole": float(np.mean(e.get("lp_whole", [0]))),
+            "repairs": float(np.mean(e.get("repairs", [0]))), "handovers": float(np.mean(e.get("repair_handovers", [0]))),
+            "lp_ms": 1e3 * float(np.sum(e["lp_seconds"])) / max(float(np.sum(e["lp_calls"])), 1.0)}
 
 
 def _warm():
@@ -103,8 +107,8 @@ def speed(args):
     base = f", baseline {args.baseline} in a subprocess, interleaved" if args.baseline else ""
     print(f"CPU seconds per verified network (sampler.run, shared checker included), one process{base}; "
           f"{args.networks} exact and {args.faithful_networks} faithful networks per row, best of {args.repeat}")
-    head = (f"{'size':>8} {'mu':>4} {'faithful':>9} {'exact':>9} {'ratio':>7} {'dead ends':>10} {'tests':>7} "
-            f"{'LP calls':>9} {'whole LP':>9}")
+    head = (f"{'size':>8} {'mu':>4} {'faithful':>9} {'exact':>9} {'ratio':>7} {'dead ends':>10} {'repairs':>8} "
+            f"{'handed':>7} {'tests':>7} {'LP calls':>9} {'ms/LP':>6} {'whole LP':>9}")
     if args.baseline:
         head += f" {'baseline':>9} {'speed-up':>9}"
     print(head)
@@ -119,8 +123,9 @@ def speed(args):
                     bbest = b if bbest is None else {k: min(bbest[k], b[k]) if k in ("faithful", "exact") else b[k]
                                                      for k in b}
             line = (f"{name:>8} {mu:4.1f} {best['faithful']:9.4f} {best['exact']:9.4f} "
-                    f"{best['exact'] / best['faithful']:7.1f} {best['dead_ends']:10.2f} {best['membership_tests']:7.2f} "
-                    f"{best['lp_calls']:9.2f} {best['lp_whole']:9.2f}")
+                    f"{best['exact'] / best['faithful']:7.1f} {best['dead_ends']:10.2f} {best['repairs']:8.2f} "
+                    f"{best['handovers']:7.2f} {best['membership_tests']:7.2f} "
+                    f"{best['lp_calls']:9.2f} {best['lp_ms']:6.2f} {best['lp_whole']:9.2f}")
             if args.baseline:
                 line += f" {bbest['exact']:9.4f} {bbest['exact'] / best['exact']:9.2f}"
             print(line, flush=True)

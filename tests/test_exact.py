@@ -394,7 +394,7 @@ def test_exact_fallback_rejects_only_draws_outside_the_whole_network_interval():
     assert lo - 1e-7 * width <= p <= hi + 1e-7 * width
     eff = {k: int(v[0]) for k, v in net.effort.items() if k != "lp_seconds"}
     assert eff["rejections"] == len(s.last_rejections) >= 1
-    assert eff["dead_ends"] >= 1 and eff["membership_tests"] >= eff["rejections"]
+    assert eff["dead_ends"] >= 1 and eff["membership_tests"] + eff["repairs"] >= eff["rejections"]
     assert eff["fallbacks"] == 0 and eff["undone_layers"] == 0
 
 

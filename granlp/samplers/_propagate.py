@@ -44,7 +44,7 @@ from .._kernels.window import (
 )
 
 __all__ = ["Window", "Band", "window_record", "sigma_interval", "window_kernel", "complete_kernel", "propagate_rows",
-           "certify_kernel",
+           "certify_kernel", "last_witnessed",
            "Effort", "EFFORT_FIELDS", "CERT_EFFORT_FIELDS", "DEAD_END", "OK", "NEED_LP"]
 
 
@@ -718,3 +718,93 @@ def _certify_core(lat, win, work_arrays, start, direction, rng, z0, z1, resume, 
             effort[Effort.STEPS] += pin(ch, i)
         write_layer(lat, z, ch, q1, q2, s1, s2, p)
     return z1, OK, 0
+
+
+@numba.njit(cache=True, _nrt=False)
+def _prefix_witness(k, vis, prow, sub, src, base, tol, ch, work, nxt):
+    """Whether the first ``k`` beads of ``vis`` (at their ``p`` in ``base``'s pins) have a two-layer completion.
+
+    Shown by construction (:func:`_k2_completion`, the rest of the layer at the
+    same fraction of each interval: 1/2, 1/4, 3/4, 1/20, 19/20); True is a proof up to
+    ``tol``, False proves nothing.  ``prow`` holds the layer's ``p``, ``base`` its
+    settled chain, ``ch`` a work chain the prefix is pinned in.
+    """
+    for r in range(base.shape[0]):
+        for j in range(base.shape[1]):
+            ch[r, j] = base[r, j]
+    mask = sub.mask
+    for kk in range(k):
+        j = vis[kk]
+        v = prow[j]
+        if v < ch[LO, j] - tol or v > ch[HI, j] + tol:
+            return False
+        ch[LO, j] = v
+        ch[HI, j] = v
+        pin(ch, j)
+        if crossed(mask, 0, ch, tol):
+            return False
+    if k == vis.size:
+        return False  # the whole layer given: its next layer's system is the dead end itself
+    j = vis[k]
+    for attempt in range(5):
+        frac = (0.5, 0.25, 0.75, 0.05, 0.95)[attempt]
+        if _k2_completion(ch[LO, j] + frac * (ch[HI, j] - ch[LO, j]), frac, k, vis, sub, src, ch, tol, work, nxt):
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def last_witnessed(lat, win, start, direction, z, out):
+    """The longest prefix of layer ``z`` shown to have a completion over rows ``z .. z+2``, by bisection.
+
+    The beads of layer ``z`` take their ``p`` from ``out`` in the visiting order;
+    a prefix of ``k`` of them is *witnessed* when a completion of the rest of the
+    layer leaves layer ``z + 1`` a feasible one-layer system (:func:`_k2_completion`,
+    exact up to the propagation's tolerance).  Used by the exact sampler's repair to
+    guess the first draw without a two-layer completion: the guess is then proved or
+    not by a window LP and its certificate, so a weak witness costs time, never
+    exactness.  Needs the regular lattice and ``z + 2 < depth``.
+
+    Parameters
+    ----------
+    lat, win, start, direction, out
+        As :func:`window_kernel` (``out`` holds the layers above ``z`` and layer
+        ``z``'s ``p``).
+    z : int
+        The layer.
+
+    Returns
+    -------
+    int
+        ``k`` in ``0 .. n - 1`` (``n`` the layer's beads): the first ``k`` beads are
+        witnessed (bisection between the empty prefix, assumed witnessed, and the
+        whole layer, which is not); ``-1`` when the layer's own one-layer system is
+        infeasible.
+    """
+    mask, ul, ur, cyclic = lat.mask, lat.ul, lat.ur, lat.cyclic
+    D, W = mask.shape
+    q1, q2, s1, s2, p, plo, phi = out
+    base, ch, work, nxt = new_chain(W), new_chain(W), new_chain(W), new_chain(W)
+    order = np.empty(W, dtype=np.int64)
+    src = (work[V1:V1 + 1], work[V2:V2 + 1], work[S1:S1 + 1], work[S2:S2 + 1])
+    scale = layer_boxes(lat, z, q1, q2, s1, s2, base)
+    tol = win.rtol * scale
+    dead, closed = _layer_system(lat, z, base, tol)
+    if closed and not dead and cycle_dead(base, tol):
+        return -1
+    if dead:
+        return -1
+    relax(base, 2 if cyclic else 1)
+    if crossed(mask, z, base, tol):
+        return -1
+    vis = order[:layer_order(mask, z, start, direction, order)]
+    prow = p[z]
+    sub = Band(mask[z:z + 3], ul[z:z + 3], ur[z:z + 3], cyclic, lat.lid, lat.w, lat.coef, lat.slopes)
+    good, bad = 0, vis.size
+    while bad - good > 1:
+        m = (good + bad) // 2
+        if _prefix_witness(m, vis, prow, sub, src, base, tol, ch, work, nxt):
+            good = m
+        else:
+            bad = m
+    return good

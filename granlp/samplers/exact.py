@@ -56,7 +56,11 @@ per 15 x 1000 network at mu = 0.2, 12 at mu = 0.4, none at mu = 0.6).  What then
     is uniform on its *whole-network* conditional interval ``I`` (the sequential
     exact measure).  Each value is a proposal, uniform in its window
     interval (which contains ``I``); it is kept iff it lies in ``I``.  A complete
-    network proves all its draws in their ``I``.  At a dead end the first draw
+    network proves all its draws in their ``I``.  At a dead end a *repair* comes
+    first (:meth:`ExactSampler._repair`): a draw of the layer above whose window of
+    rows down to the dead end has no point, proved by a verified Farkas
+    certificate, is rejected, and the segment of its interval that the same
+    certificate refutes is removed.  When the repair does not settle it, the first draw
     outside its ``I`` is located by membership tests on prefixes (galloping back,
     then bisection; a test is proved true by a completion, built by propagation
     with an auxiliary random stream or from a window LP's interior point recomputed
@@ -87,7 +91,9 @@ Every dead end, fallback and undone layer is counted in the effort record; with
 ``method="lp"`` and ``lp_window=None`` there is none by construction.  With
 ``fallback="exact"`` the dead ends of the window are only the occasions of
 membership tests: ``fallbacks`` and ``undone_layers`` stay 0, and the record adds
-``rejections``, ``discarded_layers``, ``membership_tests``, ``witnesses`` (tests
+``rejections``, ``repairs``, ``repair_lps``, ``repair_witnesses``, ``repair_handovers``
+(the repair's rejections, window LP solves, compiled witness bisections and the
+dead ends it left to the membership tests), ``discarded_layers``, ``membership_tests``, ``witnesses`` (tests
 proved by a completion), ``lp_witnesses``, ``lp_whole`` (tests that needed the
 whole remaining network), ``lp_undecided`` (tests no solver could decide within its
 tolerance: the prefix lies on the edge of the feasible set and the draw is rejected,
@@ -119,7 +125,7 @@ from ..lp.backends.highs import FreshWindow, HighsWindow
 from ..options import Option
 from .._kernels.exact_tail import transplant
 from ._propagate import (CERT_EFFORT_FIELDS, DEAD_END, EFFORT_FIELDS, NEED_LP, OK, certify_kernel, complete_kernel,
-                         window_kernel, window_record)
+                         last_witnessed, window_kernel, window_record)
 from .base import IndependentSampler
 
 #: The window LP of one position, built fresh (:class:`granlp.lp.backends.highs.FreshWindow`).
@@ -216,7 +222,10 @@ class ExactSampler(IndependentSampler):
         self.witness_tries = 50
         self.witness_certify_layers = 4
         self.window_witness_layers = 4
+        self.repair_layers = 2  # layers above a dead end searched by the window repair
+        self.max_repairs = 20  # repairs at one dead-end layer before the membership tests take over
         self.last_rejections = []
+        self.last_repairs = []
         if fallback == "exact" and method != "propagate":
             raise InvalidParameterError(f"fallback='exact' works with method='propagate', got method={method!r} "
                                         "(use fallback='certify' or 'lp' there)")
@@ -655,6 +664,131 @@ class ExactSampler(IndependentSampler):
         net = res.network
         return True, float(np.asarray(net.s1)[0][zt, bead] - np.asarray(net.s2)[0][zt, bead])
 
+    def _repair(self, z, proven, orders, cum, start, direction, arrays, eff):
+        """At a dead end of layer ``z``: a draw just above refuted by a window LP alone, and what is left of its interval.
+
+        For a band layer ``zt = z - 1`` (then ``z - 2``, ``repair_layers`` in all), the
+        prefixes that end in layer ``zt`` are bisected on the feasibility of the window
+        of rows ``zt .. z + 1`` (the persistent :class:`HighsWindow`, warm; it holds
+        the dead end's own rows), no completion of the network: the first prefix
+        ``t`` whose window is infeasible, with its Farkas certificate verified,
+        proves that draw ``t - 1`` has no completion (it lies outside its
+        whole-network interval ``I``, whatever the draws before it).  The
+        certificate's margin is affine in that draw's value, so it refutes a whole
+        segment of the draw's proposal interval (:meth:`_refuted_segment`); the
+        interval left contains ``I``.
+
+        Returns
+        -------
+        (b, lo, hi) or None
+            The draw refuted (its position in the visiting order) and its new
+            proposal interval; None when the repair does not settle the dead end (the
+            membership tests then take over).
+        """
+        for zt in range(z - 1, max(z - 1 - self.repair_layers, -1), -1):
+            first, end = int(cum[zt]), int(cum[zt + 1])
+            lo = max(first, proven)
+            if end <= lo:
+                return None
+            win = self._window(z + 1 - zt)
+
+            def refuted(t):
+                calls, seconds = win.calls, win.seconds
+                win.load(zt, arrays[:4], orders[zt][:t - first])
+                ok = win.feasible()
+                eff["lp_calls"] += win.calls - calls
+                eff["lp_seconds"] += win.seconds - seconds
+                eff["repair_lps"] += win.calls - calls
+                return ok is False
+
+            # the prefix through the band is refuted (the dead end) unless the culprit
+            # lies higher up: bisect (lo, end], its last point assumed refuted; on the
+            # regular lattice a compiled constructive witness first guesses the longest
+            # prefix of layer z - 1 with a two-layer completion, and one LP tests the next
+            hi, loaded = end, None
+            if zt == z - 1 and not self._general and z + 1 < self.problem.shape[0]:
+                k = int(last_witnessed(self._lat, self._win, start, direction, zt, tuple(arrays)))
+                eff["repair_witnesses"] += 1
+                if k >= 0 and first + k + 1 > lo:
+                    lo = first + k
+                    if refuted(lo + 1):
+                        hi, loaded = lo + 1, lo + 1
+                    else:
+                        lo += 1
+            while hi - lo > 1:
+                m = (lo + hi) // 2
+                if refuted(m):
+                    hi, loaded = m, m
+                else:
+                    lo, loaded = m, None
+            if loaded != hi and not refuted(hi):
+                return None
+            b = hi - 1
+            cut = self._refuted_segment(win, zt, orders[zt][b - first], arrays)
+            if cut is None:
+                return None
+            if cut == "all":
+                # the prefix before draw b has no completion either
+                if b == first and first > proven:
+                    continue  # the culprit is in the layer above
+                return None
+            return b, cut[0], cut[1]
+        return None
+
+    def _refuted_segment(self, win, z, i, arrays):
+        """What is left of bead ``(z, i)``'s proposal interval after the window's certificate.
+
+        The last verified certificate of ``win`` refutes the drawn value ``x``.  Its
+        multipliers do not depend on the bead's value ``v`` and the margin of the
+        check is affine in ``v`` (the bead's forces are affine in its ``p``), its
+        relative test concave: it refutes every ``v`` between two values that pass.
+        The check is rerun at the interval's ends and at a cut ``c`` just on the
+        ``x`` side of the margin's zero; the segment from ``c`` to the end beyond
+        ``x`` is removed.
+
+        Returns
+        -------
+        (lo, hi), "all" or None
+            The interval left; "all" when the whole interval is refuted; None when the
+            checks do not allow a cut.
+        """
+        lo, hi = float(arrays[5][z, i]), float(arrays[6][z, i])
+        x = float(arrays[4][z, i])
+        if not (lo < hi):
+            return None
+        Sigma, v1, v2, kap = self._own_box(z, i, arrays)[:4]
+
+        def check(v):
+            x1, x2 = vertex_split.py_func(Sigma, v)
+            return win.recheck(i, (v1 + kap * v, v2 - kap * v, x1, x2))
+
+        c_lo, c_hi = check(lo), check(hi)
+        if c_lo.ok and c_hi.ok and c_lo.lower == c_hi.lower:
+            return "all"
+        if c_hi.ok or (not c_lo.ok and c_hi.margin > c_lo.margin):
+            e, other, c_e, c_o = hi, lo, c_hi, c_lo
+        else:
+            e, other, c_e, c_o = lo, hi, c_lo, c_hi
+        # (the check keeps the better sign of the multipliers: a segment is refuted only
+        # between points refuted with the same sign, i.e. the same L(y))
+        if not c_e.ok or not min(other, e) < x < max(other, e):
+            return None
+        # the margin's zero on the segment [other, x] (affine in v)
+        g = (c_e.margin - c_o.margin) / (e - other)
+        v0 = e - c_e.margin / g if g != 0 else other
+        if not min(other, x) <= v0 <= max(other, x):
+            v0 = other
+        c = None
+        for f in (1e-6, 1e-3, 0.03, 0.3, 1.0):
+            v = x if f == 1.0 else v0 + f * (x - v0)
+            chk = win.certificate if f == 1.0 else check(v)
+            if chk.ok and chk.lower == c_e.lower:
+                c = v
+                break
+        if c is None:
+            return None
+        return (lo, c) if e == hi else (c, hi)
+
     def _first_outside(self, good, bad, w_good, orders, cum, start, direction, aux, arrays, eff):
         """The first draw outside its exact interval, between two prefix lengths.
 
@@ -714,6 +848,8 @@ class ExactSampler(IndependentSampler):
         shrink = None  # (bead position, lo, hi, first width) of the bead after the proven prefix
         history = []  # the proven prefixes (and witness values) before the current one
         rejected = []
+        repairs_at = {}  # window repairs per dead-end layer
+        repaired = []
         z, rk = self._position(cum, proven) if t0 else (0, 0)
         ovr = (-math.inf, math.inf)
         while True:
@@ -723,6 +859,25 @@ class ExactSampler(IndependentSampler):
             eff["dead_ends"] += 1
             if orders is None:
                 orders, cum = self._orders(start, direction)
+            here = repairs_at.get(z, 0)
+            rep = self._repair(z, proven, orders, cum, start, direction, arrays, eff) if 0 < z and here < self.max_repairs else None
+            if rep is not None:
+                # a draw refuted by a window's verified certificate, and the segment of its
+                # interval the certificate refutes removed: redraw it from the rest
+                b, lo, hi = rep
+                repairs_at[z] = here + 1
+                zb, kb = self._position(cum, b)
+                eff["repairs"] += 1
+                eff["rejections"] += 1
+                eff["discarded_layers"] += z - zb
+                if eff["rejections"] > self.max_fallbacks:
+                    raise BuilderStalledError("exact fallback: rejection budget exhausted", eff)
+                rejected.append((b, zb, orders[zb][kb], arrays[4][zb, orders[zb][kb]]))
+                repaired.append((*rejected[-1], lo, hi))
+                z, rk, ovr = zb, kb, (lo, hi)
+                continue
+            if z > 0:
+                eff["repair_handovers"] += 1
             b, w = self._first_outside(proven, int(cum[z]), w_proven, orders, cum, start, direction, aux,
                                        arrays, eff)
             while True:
@@ -760,6 +915,7 @@ class ExactSampler(IndependentSampler):
             z, rk, ovr = zb, kb, (lo, hi)
         eff.update({k: int(v) for k, v in zip(EFFORT_FIELDS, keff) if k != "dead_ends"})
         self.last_rejections = rejected
+        self.last_repairs = repaired
 
     def complete(self, net, start, direction, t, seed=None):
         """Draw the rest of a network by the exact sequential measure, its first draws given.
@@ -813,7 +969,8 @@ class ExactSampler(IndependentSampler):
         if self.fallback == "exact":
             eff.update({"rejections": 0, "discarded_layers": 0, "membership_tests": 0, "witnesses": 0,
                         "window_witnesses": 0, "lp_witnesses": 0, "lp_whole": 0,
-                        "lp_undecided": 0, "witness_draws": 0})
+                        "lp_undecided": 0, "witness_draws": 0, "repairs": 0, "repair_lps": 0, "repair_witnesses": 0,
+                        "repair_handovers": 0})
         return eff
 
     def build(self, rng):

@@ -284,6 +284,7 @@ class HighsWindow:
         self.seconds = 0.0
         self.passes = 0
         self.certificate = None
+        self._ray = None
         self._state = None
 
     def _span(self, z):
@@ -411,11 +412,42 @@ class HighsWindow:
         _, has, ray = h.getDualRay()
         if not has:
             return None
-        chk = self._verify(np.asarray(ray, dtype=float))
+        ray = np.asarray(ray, dtype=float)
+        chk = self._verify(ray)
         if chk.ok:
             self.certificate = chk
+            self._ray = ray
             return False
         return None
+
+    def recheck(self, i, values):
+        """The last verified certificate checked again with one fixed bead of layer ``z`` elsewhere.
+
+        The multipliers do not depend on the fixed beads' forces, and the margin of
+        the check is affine in them, so one certificate refutes a whole segment of
+        values of a drawn bead (every point between two values that pass).
+
+        Parameters
+        ----------
+        i : int
+            Column of a bead of the loaded layer ``z`` fixed in the window (one of
+            the ``prefix`` of :meth:`load`).
+        values : array_like, shape (4,)
+            Its ``q1, q2, s1, s2`` to check (physical units).
+
+        Returns
+        -------
+        CertificateCheck
+            Whether the certificate proves that the window has no point with bead
+            ``(z, i)`` at ``values`` (the rest as loaded).
+        """
+        if self.certificate is None:
+            raise SolverError("recheck needs a verified certificate of the last solve")
+        z, fixed = self._state[0], self._state[5]
+        k = int(self.form.bead_index[z, i])
+        if not fixed[k]:
+            raise SolverError(f"bead ({z}, {i}) is not fixed in the window")
+        return self._verify(self._ray, (k, np.asarray(values, dtype=float)))
 
     def feasible_inside(self, delta):
         """Solve the loaded window with every free bead's cone rows tightened by ``delta``.
@@ -469,13 +501,14 @@ class HighsWindow:
         s2 = x[off + 3:4 * (k1 - ka):4]
         return F.bead_z[k0:k1], F.bead_i[k0:k1], (s1 - s2) * m
 
-    def _verify(self, ray):
+    def _verify(self, ray, replace=None):
         """The window's row multipliers as a certificate of the whole network, verified.
 
         Multipliers outside the window's equilibrium rows are zero, so the check
         only needs the window's own columns (layers ``z - 1 .. zb``): granlp's
         equilibrium rows of the window, the beads' cones and loads, layer ``z - 1``
-        and the fixed beads of layer ``z`` at their forces.
+        and the fixed beads of layer ``z`` at their forces (``replace = (k, values)``:
+        bead ``k`` of the formulation at ``values`` instead).
         """
         from ..certificate import check_farkas
 
@@ -483,6 +516,8 @@ class HighsWindow:
         z, m, ka, k0, k1, fixed, forces = self._state
         zi, ii = F.bead_z[ka:k1], F.bead_i[ka:k1]
         vals = np.stack([np.asarray(a, dtype=float)[zi, ii] for a in forces], axis=1)
+        if replace is not None:
+            vals[replace[0] - ka] = replace[1]
         return check_farkas(self._A_eq, F.row_lo[3 * k0:3 * k1], ray[: 3 * (k1 - k0)] / m, F.slopes[ka:k1],
                             F.layer_load[zi], fixed[ka:k1], vals)
 

@@ -1,0 +1,76 @@
+"""The exact sampler's window repair, checked against an independent whole-network LP.
+
+At a dead end of the one-layer window the exact sampler (``fallback="exact"``) first
+tries a *repair*: a draw of the layers just above whose window of rows down to the
+dead end has no point, proved by a verified Farkas certificate, is rejected, and the
+segment of its proposal interval that the same certificate refutes is removed.  Both
+steps must keep the measure exact: the rejected value lies outside the draw's
+whole-network interval ``I`` (the values with a completion of the whole network,
+given the draws before it), and the interval it is redrawn from still contains
+``I``.  Here ``I`` is computed by Clarabel over the whole remaining network
+(:class:`granlp.LinearProgram`, not the window models the sampler uses).
+"""
+
+import numpy as np
+import pytest
+
+import granlp as gl
+from granlp.samplers.exact import ExactSampler
+
+#: Pilings whose seeded networks (mu = 0.2) meet repaired dead ends; a lid puts the top
+#: layers near the load of a deep layer, where the window's dead ends occur.
+CASES = {
+    "regular": dict(width=15, depth=30, lid=100.0),
+    "disordered": dict(width=6, depth=24, lid=50.0, disorder=10.0, disorder_seed=1),
+}
+
+
+def _whole_interval(pb, s, net, start, direction, t):
+    """Clarabel's interval of draw ``t`` given the draws before it (the final network's)."""
+    orders, cum = s._orders(start, direction)
+    z = int(np.searchsorted(cum, t, side="right") - 1)
+    fixed = np.zeros(pb.shape, dtype=bool)
+    fixed[:z] = True
+    fixed[z, orders[z][: t - cum[z]]] = True
+    lp = gl.LinearProgram(pb, backend="clarabel")
+    lp.fix_beads(fixed, (net.q1[0], net.q2[0], net.s1[0], net.s2[0]))
+    return lp.bead_range(z, orders[z][t - cum[z]], "p")
+
+
+def _final_repairs(s):
+    """The repairs whose prefix is the final network's (no later rejection before them)."""
+    rej = s.last_rejections
+    out = []
+    for r in s.last_repairs:
+        j = rej.index(tuple(r[:4]))
+        if all(later[0] >= r[0] for later in rej[j + 1:]):
+            out.append(r)
+    return out
+
+
+@pytest.mark.parametrize("piling", sorted(CASES))
+def test_repair_rejects_only_draws_outside_I_and_keeps_I_in_the_new_interval(piling):
+    pb = gl.Problem.create(gl.slab(**CASES[piling]), 0.2)
+    D, W = pb.shape
+    s = ExactSampler(pb)
+    checked = 0
+    for ss in np.random.SeedSequence(5).spawn(6):
+        net = s.draw(ss)
+        eff = {k: int(v[0]) for k, v in net.effort.items() if k != "lp_seconds"}
+        assert eff["repairs"] == len(s.last_repairs) <= eff["rejections"]
+        start, direction = ExactSampler.visiting_order(ss, D, W)
+        for t, z, i, x, lo, hi in _final_repairs(s):
+            L, U = _whole_interval(pb, s, net, start, direction, t)
+            width = U - L
+            assert width > 0
+            # the rejected value is outside I (far beyond LP round-off) ...
+            assert x < L - 1e-6 * width or x > U + 1e-6 * width, (x, L, U)
+            # ... and the interval it is redrawn from contains I
+            assert lo <= L + 1e-7 * width and U - 1e-7 * width <= hi, (lo, hi, L, U)
+            # and the value finally kept is inside I
+            p = net.s1[0][z, i] - net.s2[0][z, i]
+            assert L - 1e-7 * width <= p <= U + 1e-7 * width
+            checked += 1
+            if checked == 5:
+                return
+    assert checked >= 3, f"only {checked} repairs with a final prefix in the seeded networks"
