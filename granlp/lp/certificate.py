@@ -26,7 +26,7 @@ margin is also reported relative to the size of the terms and must exceed
 multipliers) is trusted: only ``y`` and granlp's own matrices.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -47,6 +47,12 @@ class CertificateCheck:
         ``L - R``; positive proves infeasibility.
     relative : float
         ``margin / scale`` with ``scale`` the sum of the magnitudes of all terms.
+    scale : float
+        That sum.
+    r : numpy.ndarray or None, shape (4n,)
+        ``A_eq^T y`` (plus the extra rows' part) of the sign checked, per column of
+        the block: with it the check can be redone for other values of the fixed
+        beads (the margin is affine in them).
     """
 
     ok: bool
@@ -54,6 +60,8 @@ class CertificateCheck:
     upper: float
     margin: float
     relative: float
+    scale: float = float("nan")
+    r: np.ndarray = field(default=None, repr=False, compare=False)
 
     def __str__(self):
         verdict = "verified" if self.ok else "NOT verified"
@@ -232,7 +240,7 @@ def check_farkas(A_eq, b, y_eq, slopes, load, fixed, fixed_values, y_extra=None,
             rel = -np.inf
             margin = -np.inf
         chk = CertificateCheck(ok=bool(np.isfinite(margin) and margin > 0 and rel > rel_tol),
-                               lower=lower, upper=upper, margin=margin, relative=float(rel))
+                               lower=lower, upper=upper, margin=margin, relative=float(rel), scale=scale, r=r)
         if best is None or (chk.ok and not best.ok) or (chk.ok == best.ok and chk.relative > best.relative):
             best = chk
     return best

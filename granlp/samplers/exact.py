@@ -461,8 +461,13 @@ class ExactSampler(IndependentSampler):
     # -- the exact fallback: lazy membership tests, shrinkage -----------------
     def _orders(self, start, direction):
         """Visiting order of every layer (masked beads) and the prefix offsets."""
-        orders = [self._layer_order(z, start, direction) for z in range(self.problem.shape[0])]
-        cum = np.concatenate([[0], np.cumsum([len(o) for o in orders])]).astype(np.int64)
+        D, W = self.problem.shape
+        mask = self.problem.geometry.mask
+        idx = (np.asarray(start, dtype=np.int64)[:, None]
+               + np.asarray(direction, dtype=np.int64)[:, None] * np.arange(W)) % W
+        keep = mask[np.arange(D)[:, None], idx]
+        orders = [row[k].tolist() for row, k in zip(idx, keep)]
+        cum = np.concatenate([[0], np.cumsum(keep.sum(axis=1))]).astype(np.int64)
         return orders, cum
 
     def _layer_order(self, z, start, direction):

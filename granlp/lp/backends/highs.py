@@ -284,7 +284,6 @@ class HighsWindow:
         self.seconds = 0.0
         self.passes = 0
         self.certificate = None
-        self._ray = None
         self._state = None
 
     def _span(self, z):
@@ -416,16 +415,17 @@ class HighsWindow:
         chk = self._verify(ray)
         if chk.ok:
             self.certificate = chk
-            self._ray = ray
             return False
         return None
 
-    def recheck(self, i, values):
+    def recheck(self, i, values, rel_tol=1e-9):
         """The last verified certificate checked again with one fixed bead of layer ``z`` elsewhere.
 
         The multipliers do not depend on the fixed beads' forces, and the margin of
         the check is affine in them, so one certificate refutes a whole segment of
-        values of a drawn bead (every point between two values that pass).
+        values of a drawn bead (every point between two values that pass).  The
+        check of :func:`granlp.lp.certificate.check_farkas` (same sign of the
+        multipliers) with that bead's term of ``R(y)`` and of the scale replaced.
 
         Parameters
         ----------
@@ -434,6 +434,8 @@ class HighsWindow:
             the ``prefix`` of :meth:`load`).
         values : array_like, shape (4,)
             Its ``q1, q2, s1, s2`` to check (physical units).
+        rel_tol : float
+            Required relative margin (as the check's).
 
         Returns
         -------
@@ -443,11 +445,22 @@ class HighsWindow:
         """
         if self.certificate is None:
             raise SolverError("recheck needs a verified certificate of the last solve")
-        z, fixed = self._state[0], self._state[5]
+        from ..certificate import CertificateCheck
+
+        z, m, ka, k0, k1, fixed, forces = self._state
         k = int(self.form.bead_index[z, i])
         if not fixed[k]:
             raise SolverError(f"bead ({z}, {i}) is not fixed in the window")
-        return self._verify(self._ray, (k, np.asarray(values, dtype=float)))
+        c = self.certificate
+        R = c.r[4 * (k - ka):4 * (k - ka) + 4]
+        old = np.array([float(np.asarray(a)[z, i]) for a in forces])
+        new = np.asarray(values, dtype=float)
+        upper = c.upper + float(R @ new) - float(R @ old)
+        scale = c.scale + float(np.abs(R * new).sum()) - float(np.abs(R * old).sum())
+        margin = c.lower - upper
+        rel = margin / scale if scale > 0 else (np.inf if margin > 0 else -np.inf)
+        return CertificateCheck(ok=bool(np.isfinite(margin) and margin > 0 and rel > rel_tol), lower=c.lower,
+                                upper=upper, margin=margin, relative=float(rel), scale=scale, r=c.r)
 
     def feasible_inside(self, delta):
         """Solve the loaded window with every free bead's cone rows tightened by ``delta``.
@@ -501,14 +514,13 @@ class HighsWindow:
         s2 = x[off + 3:4 * (k1 - ka):4]
         return F.bead_z[k0:k1], F.bead_i[k0:k1], (s1 - s2) * m
 
-    def _verify(self, ray, replace=None):
+    def _verify(self, ray):
         """The window's row multipliers as a certificate of the whole network, verified.
 
         Multipliers outside the window's equilibrium rows are zero, so the check
         only needs the window's own columns (layers ``z - 1 .. zb``): granlp's
         equilibrium rows of the window, the beads' cones and loads, layer ``z - 1``
-        and the fixed beads of layer ``z`` at their forces (``replace = (k, values)``:
-        bead ``k`` of the formulation at ``values`` instead).
+        and the fixed beads of layer ``z`` at their forces.
         """
         from ..certificate import check_farkas
 
@@ -516,8 +528,6 @@ class HighsWindow:
         z, m, ka, k0, k1, fixed, forces = self._state
         zi, ii = F.bead_z[ka:k1], F.bead_i[ka:k1]
         vals = np.stack([np.asarray(a, dtype=float)[zi, ii] for a in forces], axis=1)
-        if replace is not None:
-            vals[replace[0] - ka] = replace[1]
         return check_farkas(self._A_eq, F.row_lo[3 * k0:3 * k1], ray[: 3 * (k1 - k0)] / m, F.slopes[ka:k1],
                             F.layer_load[zi], fixed[ka:k1], vals)
 
