@@ -97,7 +97,9 @@ def _baseline_rows(path, args, name, mu):
     code = ("import json,sys; sys.argv=['x']; import importlib.util as u; "
             f"spec=u.spec_from_file_location('b', {__file__!r}); b=u.module_from_spec(spec); spec.loader.exec_module(b); "
             f"b._warm(); print(json.dumps(b.table_row({w}, {d}, {mu}, {args.networks}, {args.faithful_networks}, {args.seed})))")
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    # run in the other tree: with "-c" the current directory comes first on sys.path, and
+    # from the root of this checkout it would import this granlp, not the baseline's
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True, cwd=path)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 

@@ -225,6 +225,14 @@ class HighsBackend:
         return out
 
 
+class _Transposed:
+    """A block of rows with its transpose built once: ``check_farkas`` only computes ``A^T y``."""
+
+    def __init__(self, A):
+        self.T = A.T.tocsr()
+        self.shape = A.shape
+
+
 class HighsWindow:
     """A band of layers of the network, everything above fixed, as one HiGHS model kept alive.
 
@@ -285,6 +293,8 @@ class HighsWindow:
         self.passes = 0
         self.certificate = None
         self._state = None
+        self._layers = {}
+        self._rows_z = None
 
     def _span(self, z):
         """Bead ranges ``(k_above, k0, k1)``: layer ``z - 1`` from ``k_above``, rows of beads ``k0 .. k1 - 1``."""
@@ -320,7 +330,9 @@ class HighsWindow:
         F, hp = self.form, self.hp
         A = sp.vstack([F.A[3 * k0:3 * k1], F.A[F.n_eq + 4 * k0:F.n_eq + 4 * k1]]).tocsr()[:, 4 * ka:4 * k1]
         n, m = A.shape[1], A.shape[0]
-        self._A_eq = A[: 3 * (k1 - k0)]  # granlp's own equilibrium rows of the window (physical), for the check
+        # granlp's own equilibrium rows of the window (physical), for the check, which only
+        # needs their transpose (kept, not rebuilt at every check)
+        self._A_eq = _Transposed(A[: 3 * (k1 - k0)])
         self.h = new_highs(hp)
         h = self.h
         for k, v in (("output_flag", False), ("log_to_console", False), ("presolve", "off"), ("solver", "simplex"),
@@ -329,6 +341,32 @@ class HighsWindow:
             h.setOptionValue(k, v)
         pass_model(h, hp, A, np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(m), np.zeros(m))
         self.passes += 1
+
+    def _layer(self, z, ka, k0, k1):
+        """What a window at layer ``z`` needs of the formulation (cached per layer).
+
+        ``(key, m, lo, hi, rlo, rhi)``: the rows' fingerprint, the scale, the scaled
+        column bounds (before anything is fixed) and row bounds, infinite entries
+        as HiGHS's infinity.
+        """
+        c = self._layers.get(z)
+        if c is None:
+            F = self.form
+            D = F.problem.shape[0]
+            zb = min(z + self.depth, D - 1)
+            key = tuple(self._fingerprint(zz) for zz in range(z, zb + 1))
+            m = float(F.layer_mean[z])
+            inf = self.hp.kHighsInf
+            cols = np.arange(4 * ka, 4 * k1)
+            eq, cone = self._window_rows(ka, k0, k1)
+            bounds = [np.asarray(a, dtype=float) / m
+                      for a in (F.col_lo[cols], F.col_hi[cols], np.concatenate([F.row_lo[eq], F.row_lo[cone]]),
+                                np.concatenate([F.row_hi[eq], F.row_hi[cone]]))]
+            bounds = [np.where(np.isfinite(b), b, -inf if j % 2 == 0 else inf) for j, b in enumerate(bounds)]
+            if len(self._layers) >= 256:
+                self._layers.clear()
+            c = self._layers[z] = (key, m, *bounds)
+        return c
 
     def load(self, z, forces, prefix=()):
         """Move the window to layer ``z``: layer ``z - 1`` fixed at ``forces``, ``prefix`` beads of layer ``z`` too.
@@ -343,17 +381,13 @@ class HighsWindow:
             horizontal forces ``s1, s2`` are fixed (their vertical forces follow).
         """
         F = self.form
-        D = F.problem.shape[0]
         ka, k0, k1 = self._span(z)
-        zb = min(z + self.depth, D - 1)
-        key = tuple(self._fingerprint(zz) for zz in range(z, zb + 1))
+        key, m, lo0, hi0, rlo, rhi = self._layer(z, ka, k0, k1)
         if key != self._key:
             self._pass(ka, k0, k1)
             self._key = key
-        m = float(F.layer_mean[z])
-        cols = np.arange(4 * ka, 4 * k1)
-        lo = F.col_lo[cols] / m
-        hi = F.col_hi[cols] / m
+            self._rows_z = None
+        lo, hi = lo0.copy(), hi0.copy()
         q1, q2, s1, s2 = forces
         if z > 0:
             zi, ii = F.bead_z[ka:k0], F.bead_i[ka:k0]
@@ -368,15 +402,11 @@ class HighsWindow:
                 v = np.asarray(arr, dtype=float)[z, prefix] / m
                 lo[4 * kk + j] = v
                 hi[4 * kk + j] = v
-        inf = self.hp.kHighsInf
         h = self.h
-        h.changeColsBounds(cols.size, np.arange(cols.size, dtype=np.int32),
-                           np.where(np.isfinite(lo), lo, -inf), np.where(np.isfinite(hi), hi, inf))
-        eq, cone = self._window_rows(ka, k0, k1)
-        rlo = np.concatenate([F.row_lo[eq], F.row_lo[cone]]) / m
-        rhi = np.concatenate([F.row_hi[eq], F.row_hi[cone]]) / m
-        h.changeRowsBounds(rlo.size, np.arange(rlo.size, dtype=np.int32),
-                           np.where(np.isfinite(rlo), rlo, -inf), np.where(np.isfinite(rhi), rhi, inf))
+        h.changeColsBounds(lo.size, np.arange(lo.size, dtype=np.int32), lo, hi)
+        if self._rows_z != z:  # the row bounds depend on the layer alone
+            h.changeRowsBounds(rlo.size, np.arange(rlo.size, dtype=np.int32), rlo, rhi)
+            self._rows_z = z
         fixed = np.zeros(F.n_beads, dtype=bool)
         fixed[ka:k0] = z > 0
         if prefix.size:
