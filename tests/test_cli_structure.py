@@ -36,7 +36,9 @@ def _resolve(path, name):
     return ".".join(base + ([rest] if rest else []))
 
 
-DOMAIN = [p for p in ROOT.rglob("*.py") if "cli" not in p.relative_to(ROOT).parts]
+# granlp/__main__.py is the command line's own entry point (``python -m granlp``)
+DOMAIN = [p for p in ROOT.rglob("*.py")
+          if "cli" not in p.relative_to(ROOT).parts and p.relative_to(ROOT) != pathlib.Path("__main__.py")]
 
 
 @pytest.mark.parametrize("path", DOMAIN, ids=lambda p: str(p.relative_to(ROOT)))
