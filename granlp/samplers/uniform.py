@@ -108,9 +108,13 @@ involution of the chord that preserves its length measure: it is reversible with
 respect to the uniform law on the chord, hence on ``P``.  The choice between the
 two is made with a state-independent coin, so the mixture is reversible too, and
 the uniform move (probability ``1 - a > 0``) keeps it irreducible and aperiodic.
-Reflected moves are negatively correlated with the previous position, which cuts
-the random-walk behaviour of long, thin directions of ``P`` (the slow modes of the
-charges); ``a = 0`` is plain hit-and-run, the chains of earlier versions bit for bit.
+Reflected moves are negatively correlated with the previous position, which can
+cut the random-walk behaviour along long, thin directions of ``P``; but a reflection
+keeps a bead's distance from the middle of its chord, so what is even in it (the
+spread of the forces, the P(f) bins) is renewed only by the uniform moves.  Measured
+on slabs of 15 x 50 to 15 x 200 (docs/uniform.md) it shortened some autocorrelation
+times by up to 1.4x and lengthened the slowest ones by up to 1.9x, so the default is
+``a = 0``: plain hit-and-run, the chains of earlier versions bit for bit.
 
 Engines of the coordinate moves
 -------------------------------
