@@ -39,8 +39,8 @@ probabilities (``UniformSampler(overrelax=A)``), from the same seed in the same 
 (default: the sampler's default only); ``--engine-list table`` leaves the cone
 engine out.
 
-``--schedules`` compares, on each size, the fixed schedule of earlier versions (thin one
-sweep, burn-in 100 sweeps) with the default, measured one (``thin=None``) for
+``--schedules`` compares, on each size (and each ``--overrelax``), the fixed schedule of
+earlier versions (thin one sweep, burn-in 100 sweeps) with the default, measured one (``thin=None``) for
 ``--count`` networks from the same seed, through ``UniformSampler.run``: CPU seconds of
 the whole run (start, pilot, chains, verification, diagnostics), the verdict, and the
 CPU seconds per effective sample (smallest bulk ESS).
@@ -50,6 +50,7 @@ pandas, scikit-learn).
 """
 
 import argparse
+import itertools
 import math
 import time
 import warnings
@@ -370,8 +371,8 @@ def main(argv=None):
     ap.add_argument("--cone-budget", type=float, default=3600.0,
                     help="with --engines: skip the cone engine where it would take more CPU seconds (default 3600)")
     ap.add_argument("--overrelax", type=float, nargs="+", default=[DEFAULT_OVERRELAX],
-                    help="with --engines: reflection probabilities to compare in the same run (default: the "
-                         "sampler's default)")
+                    help="with --engines or --schedules: reflection probabilities to compare in the same run "
+                         "(default: the sampler's default)")
     ap.add_argument("--engine-list", nargs="+", choices=("table", "cone"), default=["table", "cone"],
                     help="with --engines: the engines to run (default both)")
     args = ap.parse_args(argv)
@@ -395,9 +396,10 @@ def main(argv=None):
         for size in args.sizes:
             W, D = (int(x) for x in size.lower().split("x"))
             pr = Problem.create(slab(W, D, disorder=args.disorder, disorder_seed=args.disorder_seed), args.mu)
-            for name, opts in (("fixed (1 sweep)", {"thin": pr.n_beads}), ("measured (default)", {})):
-                r = schedule_run(pr, args.count, args.seed, chains=args.chains, **opts)
-                print(f"  {W} x {D} {name:16s} CPU {r['cpu_seconds']:7.1f} s (wall {r['seconds']:.1f} s), "
+            for a, (name, opts) in itertools.product(args.overrelax, (("fixed (1 sweep)", {"thin": pr.n_beads}),
+                                                                      ("measured (default)", {}))):
+                r = schedule_run(pr, args.count, args.seed, chains=args.chains, overrelax=a, **opts)
+                print(f"  {W} x {D} reflect {a:g} {name:16s} CPU {r['cpu_seconds']:7.1f} s (wall {r['seconds']:.1f} s), "
                       f"{r['cpu_per_ess']:.3g} CPU s per effective sample; {r['verdict']}"
                       + (f"; tuned {r['tuned']}" if r["tuned"] else ""), flush=True)
         return 0
