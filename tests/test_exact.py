@@ -1,5 +1,8 @@
 """Tests of the exact sequential sampler."""
 
+import pathlib
+import sys
+
 import numpy as np
 import pytest
 
@@ -10,6 +13,9 @@ from granlp.errors import BuilderStalledError, InvalidParameterError
 from granlp.samplers import get_sampler
 from granlp.samplers._propagate import sigma_interval
 from granlp.samplers.exact import ExactSampler, WindowLP
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from exact_reference import whole_interval  # noqa: E402
 
 _pint = np.vectorize(p_interval.py_func, otypes=[float, float])
 
@@ -370,21 +376,9 @@ def _dead_end_prefix():
     return pb, s, net, start, direction, s.last_rejections[0]
 
 
-def _whole_interval(pb, s, net, start, direction, t):
-    """LP (Clarabel, verified) interval of draw ``t`` given the draws before it."""
-    orders, cum = s._orders(start, direction)
-    z = int(np.searchsorted(cum, t, side="right") - 1)
-    fixed = np.zeros(pb.shape, dtype=bool)
-    fixed[:z] = True
-    fixed[z, orders[z][: t - cum[z]]] = True
-    lp = gl.LinearProgram(pb, backend="clarabel")
-    lp.fix_beads(fixed, (net.q1[0], net.q2[0], net.s1[0], net.s2[0]))
-    return lp.bead_range(z, orders[z][t - cum[z]], "p")
-
-
 def test_exact_fallback_rejects_only_draws_outside_the_whole_network_interval():
     pb, s, net, start, direction, (t, z, i, x) = _dead_end_prefix()
-    lo, hi = _whole_interval(pb, s, net, start, direction, t)
+    lo, hi = whole_interval(pb, s, net, start, direction, t)
     width = hi - lo
     assert width > 0.1
     # the rejected proposal lies outside the exact interval (by far more than LP round-off)
@@ -410,7 +404,7 @@ def test_exact_fallback_conditional_law_is_uniform_on_the_exact_interval():
     from scipy import stats
 
     pb, s, net, start, direction, (t, z, i, x) = _dead_end_prefix()
-    lo, hi = _whole_interval(pb, s, net, start, direction, t)
+    lo, hi = whole_interval(pb, s, net, start, direction, t)
     vals = np.array([out.s1[0][z, i] - out.s2[0][z, i]
                      for out in (s.complete(net, start, direction, t, ss)
                                  for ss in np.random.SeedSequence(9).spawn(2000))])

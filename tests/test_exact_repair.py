@@ -11,11 +11,17 @@ given the draws before it), and the interval it is redrawn from still contains
 (:class:`granlp.LinearProgram`, not the window models the sampler uses).
 """
 
+import pathlib
+import sys
+
 import numpy as np
 import pytest
 
 import granlp as gl
 from granlp.samplers.exact import ExactSampler
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from exact_reference import whole_interval  # noqa: E402
 
 #: Pilings whose seeded networks (mu = 0.2) meet repaired dead ends; a lid puts the top
 #: layers near the load of a deep layer, where the window's dead ends occur.
@@ -23,18 +29,6 @@ CASES = {
     "regular": dict(width=15, depth=30, lid=100.0),
     "disordered": dict(width=6, depth=24, lid=50.0, disorder=10.0, disorder_seed=1),
 }
-
-
-def _whole_interval(pb, s, net, start, direction, t):
-    """Clarabel's interval of draw ``t`` given the draws before it (the final network's)."""
-    orders, cum = s._orders(start, direction)
-    z = int(np.searchsorted(cum, t, side="right") - 1)
-    fixed = np.zeros(pb.shape, dtype=bool)
-    fixed[:z] = True
-    fixed[z, orders[z][: t - cum[z]]] = True
-    lp = gl.LinearProgram(pb, backend="clarabel")
-    lp.fix_beads(fixed, (net.q1[0], net.q2[0], net.s1[0], net.s2[0]))
-    return lp.bead_range(z, orders[z][t - cum[z]], "p")
 
 
 def _final_repairs(s):
@@ -60,7 +54,7 @@ def test_repair_rejects_only_draws_outside_I_and_keeps_I_in_the_new_interval(pil
         assert eff["repairs"] == len(s.last_repairs) <= eff["rejections"]
         start, direction = ExactSampler.visiting_order(ss, D, W)
         for t, z, i, x, lo, hi in _final_repairs(s):
-            L, U = _whole_interval(pb, s, net, start, direction, t)
+            L, U = whole_interval(pb, s, net, start, direction, t)
             width = U - L
             assert width > 0
             # the rejected value is outside I (far beyond LP round-off) ...
