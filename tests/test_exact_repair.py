@@ -68,3 +68,19 @@ def test_repair_rejects_only_draws_outside_I_and_keeps_I_in_the_new_interval(pil
             if checked == 5:
                 return
     assert checked >= 3, f"only {checked} repairs with a final prefix in the seeded networks"
+
+
+@pytest.mark.parametrize("piling", sorted(CASES))
+def test_a_network_depends_on_its_seed_only_not_on_the_draws_before(piling):
+    # the repair's window models are warm within a network; a basis left by the previous
+    # network must not change the next one (the same seed, the same network, whatever
+    # the sampler, a worker process, drew before)
+    pb = gl.Problem.create(gl.slab(**CASES[piling]), 0.2)
+    kids = np.random.SeedSequence(21).spawn(6)
+    one = ExactSampler(pb)
+    in_turn = [one.draw(k) for k in kids]
+    assert sum(int(n.effort["repairs"][0]) for n in in_turn) > 0, "no repair: the test would prove nothing"
+    for k, net in zip(kids[1:], in_turn[1:]):
+        alone = ExactSampler(pb).draw(k)
+        for f in ("q1", "q2", "s1", "s2"):
+            assert np.array_equal(getattr(net, f), getattr(alone, f)), f

@@ -1006,6 +1006,10 @@ class ExactSampler(IndependentSampler):
         direction = np.where(rng.random(D) < 0.5, -1, 1).astype(np.int64)
         arrays = [np.zeros((D, W)) for _ in range(7)]
         eff = self._new_effort()
+        # every network starts from fresh window models: a warm basis left by the
+        # previous network would change which certificate a repair finds, so the
+        # network would depend on what the sampler drew before, not on its seed alone
+        self._windows = {}
         self.strategy.build(self, rng, start, direction, arrays, eff)
         eff["lp_seconds"] = float(eff["lp_seconds"])
         if self.record_intervals:
