@@ -844,6 +844,10 @@ class ExactSampler(IndependentSampler):
         only.
         """
         D = self.problem.shape[0]
+        # fresh window models for every network (and every completion): a warm basis
+        # left by the previous one would change which certificate a repair finds, so
+        # the result would depend on what the sampler drew before, not on its seed alone
+        self._windows = {}
         orders, cum = None, None  # the visiting order, built at the first dead end
         if t0:
             orders, cum = self._orders(start, direction)
@@ -1006,10 +1010,6 @@ class ExactSampler(IndependentSampler):
         direction = np.where(rng.random(D) < 0.5, -1, 1).astype(np.int64)
         arrays = [np.zeros((D, W)) for _ in range(7)]
         eff = self._new_effort()
-        # every network starts from fresh window models: a warm basis left by the
-        # previous network would change which certificate a repair finds, so the
-        # network would depend on what the sampler drew before, not on its seed alone
-        self._windows = {}
         self.strategy.build(self, rng, start, direction, arrays, eff)
         eff["lp_seconds"] = float(eff["lp_seconds"])
         if self.record_intervals:
