@@ -41,6 +41,7 @@ import time
 import numpy as np
 
 import granlp as gl
+from granlp.network import _same_problem
 from granlp.samplers.exact import ExactSampler
 
 BETA_F = (0.5, 1.0, 2.0, 3.0)
@@ -135,9 +136,9 @@ def result_of(nets, z0, seconds=None):
 def compare_files(paths, labels, keys):
     """Compare two ensembles read from network files; returns ``{mu: results}`` for the figure."""
     a, b = (gl.Networks.load(p) for p in paths)
-    if a.f.shape[1:] != b.f.shape[1:] or a.law.mu != b.law.mu:
-        raise SystemExit(f"--files: the two ensembles are not on the same piling "
-                         f"({a.f.shape[1:]} mu = {a.law.mu} vs {b.f.shape[1:]} mu = {b.law.mu})")
+    if not _same_problem(a.problem, b.problem):
+        raise SystemExit(f"--files: the two ensembles are not on the same piling and contact law "
+                         f"({a.problem!r} vs {b.problem!r})")
     depth = a.f.shape[1]
     z0 = depth // 2
     print(f"{labels[0]} ({paths[0]}, {len(a)} networks) vs {labels[1]} ({paths[1]}, {len(b)} networks): "
