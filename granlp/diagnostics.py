@@ -17,7 +17,9 @@ Stan and ArviZ use), so that granlp needs no extra dependency:
   ``method="tail"``: the smaller ESS of the indicators of the 5 % and 95 % quantiles);
 - :func:`chain_verdict` and :func:`convergence_verdict`: whether a run's chains
   converged, as a dict and as one readable line (what the command line and the
-  comparison report print); :class:`ConvergenceWarning` carries that line.
+  comparison report print); :class:`ConvergenceWarning` carries that line;
+- :func:`rhat_noise_floor`: the effective sample size below which even independent
+  draws fail the R-hat test by chance (the test's own noise).
 
 Every function takes draws of one scalar quantity as an array of shape
 ``(n_chains, n_draws)``.
@@ -31,7 +33,7 @@ from scipy import special
 from ._docstrings import fill_doc
 
 __all__ = ["rhat", "ess", "mcse_mean", "autocorrelation", "split_chains", "rank_normalize", "summarize",
-           "chain_verdict", "convergence_verdict", "ConvergenceWarning", "RHAT_MAX"]
+           "chain_verdict", "convergence_verdict", "rhat_noise_floor", "ConvergenceWarning", "RHAT_MAX"]
 
 #: Largest R-hat of a converged run (Vehtari et al. 2021 recommend 1.01).
 RHAT_MAX = 1.01
@@ -264,6 +266,47 @@ def summarize(draws):
     return out
 
 
+def rhat_noise_floor(n_chains, n_quantities, rhat_max=RHAT_MAX, confidence=0.95):
+    """Effective draws needed for independent draws to pass the R-hat test, by chance alone.
+
+    R-hat is itself an estimate: even for independent draws it exceeds 1 by a random
+    amount that shrinks like ``1 / ESS``.  For ``M = 2 n_chains`` split chains of
+    ``n`` independent normal draws each, the between-chain variance of the split
+    means is ``sigma^2 chi2_{M-1} / ((M - 1) n)``, so ``R-hat^2 = 1 + (chi2_{M-1} /
+    (M - 1) - 1) / n`` to leading order.  The rank-normalised R-hat of
+    :func:`rhat` is the larger of two such statistics (bulk and folded), so a run
+    diagnosing ``n_quantities`` quantities passes when ``2 n_quantities`` nearly
+    independent chi-square variables stay below ``(M - 1) (1 + n (rhat_max^2 - 1))``.
+    This returns the total ``M n`` for which that happens with probability
+    ``confidence``: below it, a "not converged" verdict may be the test's noise.
+
+    Parameters
+    ----------
+    n_chains : int
+        Chains (before splitting), at least 1.
+    n_quantities : int
+        Diagnosed quantities, at least 1.
+    rhat_max : float
+        The test's threshold (default :data:`RHAT_MAX`), above 1.
+    confidence : float
+        Probability, in (0, 1), that independent draws pass.
+
+    Returns
+    -------
+    float
+        Effective draws over all chains (e.g. about 890 for 4 chains, 12 quantities,
+        1.01 and 95 %: with 400 independent draws such a run fails in about 3 runs
+        out of 4).
+    """
+    m = 2 * int(n_chains)
+    q = int(n_quantities)
+    if m < 2 or q < 1 or not rhat_max > 1 or not 0 < confidence < 1:
+        raise ValueError("rhat_noise_floor needs n_chains >= 1, n_quantities >= 1, rhat_max > 1, 0 < confidence < 1")
+    x = special.chdtri(m - 1, 1.0 - confidence ** (1.0 / (2 * q)))
+    n = (x / (m - 1) - 1.0) / (rhat_max ** 2 - 1.0)
+    return float(m * n)
+
+
 def chain_verdict(quantities, rhat_max=RHAT_MAX):
     """Whether chains converged, from :func:`summarize` of their diagnosed quantities.
 
@@ -279,7 +322,8 @@ def chain_verdict(quantities, rhat_max=RHAT_MAX):
     dict
         ``max_rhat`` and the quantity it belongs to (``worst``), ``min_ess_bulk``,
         ``min_ess_tail`` (nan where undefined), ``rhat_max`` and ``converged``
-        (``max_rhat <= rhat_max``; False when no R-hat could be computed).
+        (``max_rhat <= rhat_max``; False when no R-hat could be computed), and
+        ``n_quantities``.
     """
     def best(key, pick):
         vals = [(v[key], k) for k, v in quantities.items() if v.get(key, math.nan) == v.get(key, math.nan)]
@@ -288,7 +332,7 @@ def chain_verdict(quantities, rhat_max=RHAT_MAX):
     rh, worst = best("rhat", max)
     return {"max_rhat": rh, "worst": worst, "min_ess_bulk": best("ess_bulk", min)[0],
             "min_ess_tail": best("ess_tail", min)[0], "rhat_max": float(rhat_max),
-            "converged": bool(rh == rh and rh <= rhat_max)}
+            "n_quantities": len(quantities), "converged": bool(rh == rh and rh <= rhat_max)}
 
 
 def convergence_verdict(diagnostics, label="chains"):
@@ -321,5 +365,11 @@ def convergence_verdict(diagnostics, label="chains"):
     if d.get("converged"):
         return f"{label}: converged (max R-hat {d['max_rhat']:.3f}, {ess_txt})"
     worst = f" for {d['worst']}" if d.get("worst") else ""
+    noise = ""
+    if d.get("chains") and d.get("n_quantities") and ess == ess:
+        floor = rhat_noise_floor(d["chains"], d["n_quantities"], d.get("rhat_max", RHAT_MAX))
+        if ess < floor:
+            noise = (f"; with fewer than about {floor:.0f} effective draws over {d['n_quantities']} quantities "
+                     f"even independent draws fail this test in 1 run out of 20 or more")
     return (f"{label}: NOT converged (max R-hat {d['max_rhat']:.3f} > {d.get('rhat_max', RHAT_MAX):g}{worst}, "
-            f"{ess_txt}): run longer chains (more networks, or a larger --thin and --burn-in)")
+            f"{ess_txt}{noise}): run longer chains (more networks, or a larger --thin and --burn-in)")

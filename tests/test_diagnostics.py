@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from granlp.diagnostics import autocorrelation, ess, mcse_mean, rhat, split_chains, summarize
+from granlp.diagnostics import (autocorrelation, chain_verdict, convergence_verdict, ess, mcse_mean, rhat, split_chains,
+                                summarize)
 
 
 def _ar1(rng, phi, m, n):
@@ -82,3 +83,43 @@ def test_agrees_with_arviz_if_installed():
     assert ess(x, "mean") == pytest.approx(float(az.ess(x, method="mean")), rel=0.02)
     assert rhat(x) == pytest.approx(float(az.rhat(x, method="rank")), abs=1e-3)
     assert ess(x, "tail") == pytest.approx(float(az.ess(x, method="tail")), rel=0.05)
+
+
+def test_rhat_noise_floor_matches_independent_draws():
+    """The floor is where independent draws pass the R-hat test with the stated probability.
+
+    120 runs of 4 chains of independent normal draws, 12 quantities each: at the
+    floor's ESS (about 890) the pass rate should be near 95 %; at 400 draws, far
+    below (the leading-order formula gives 29 %).  Tolerances: binomial errors of 120
+    runs (about 2 % at 95 %, 4 % at 30 %) plus the formula's leading-order error.
+    """
+    from granlp.diagnostics import RHAT_MAX, rhat_noise_floor
+
+    floor = rhat_noise_floor(4, 12)
+    assert 800 < floor < 1000
+    assert rhat_noise_floor(4, 12, confidence=0.5) < floor < rhat_noise_floor(4, 24)
+    assert rhat_noise_floor(4, 12, rhat_max=1.05) < floor / 4
+    rng = np.random.default_rng(7)
+
+    def pass_rate(per_chain, runs=120):
+        ok = 0
+        for _ in range(runs):
+            ok += all(rhat(rng.standard_normal((4, per_chain))) <= RHAT_MAX for _ in range(12))
+        return ok / runs
+
+    assert 0.85 <= pass_rate(int(round(floor / 4))) <= 1.0
+    assert pass_rate(100) <= 0.45
+    with pytest.raises(ValueError, match="n_chains"):
+        rhat_noise_floor(0, 12)
+
+
+def test_verdict_says_when_the_ess_is_below_the_noise_floor():
+    rng = np.random.default_rng(3)
+    stuck = np.cumsum(rng.normal(size=(4, 200)), axis=1) + 10 * np.arange(4)[:, None]
+    bad = dict(chain_verdict(summarize({"y": stuck})), chains=4, per_chain=200)
+    assert bad["n_quantities"] == 1
+    line = convergence_verdict(bad)
+    assert line.startswith("chains: NOT converged") and "even independent draws fail" in line
+    # a run with plenty of effective draws that still fails gets no such excuse
+    far = dict(bad, min_ess_bulk=5000.0)
+    assert "even independent draws" not in convergence_verdict(far)
