@@ -60,7 +60,9 @@ per 15 x 1000 network at mu = 0.2, 12 at mu = 0.4, none at mu = 0.6).  What then
     first (:meth:`ExactSampler._repair`): a draw of the layer above whose window of
     rows down to the dead end has no point, proved by a verified Farkas
     certificate, is rejected, and the segment of its interval that the same
-    certificate refutes is removed.  When the repair does not settle it, the first draw
+    certificate refutes is removed (on the regular lattice the window of the layer
+    just above is first decided by a compiled LP in the beads' ``p``, its
+    certificates verified on granlp's own rows; HiGHS when it is undecided).  When the repair does not settle it, the first draw
     outside its ``I`` is located by membership tests on prefixes (galloping back,
     then bisection; a test is proved true by a completion, built by propagation
     with an auxiliary random stream or from a window LP's interior point recomputed
@@ -92,8 +94,10 @@ Every dead end, fallback and undone layer is counted in the effort record; with
 ``fallback="exact"`` the dead ends of the window are only the occasions of
 membership tests: ``fallbacks`` and ``undone_layers`` stay 0, and the record adds
 ``rejections``, ``repairs``, ``repair_lps``, ``repair_witnesses``, ``repair_handovers``
-(the repair's rejections, window LP solves, compiled witness bisections and the
-dead ends it left to the membership tests), ``discarded_layers``, ``membership_tests``, ``witnesses`` (tests
+(the repair's rejections, HiGHS window solves, compiled witness bisections and the
+dead ends it left to the membership tests), ``repair_fast``, ``repair_fast_undecided``
+(window tests by the compiled LP in ``p`` on the regular lattice,
+:mod:`granlp._kernels.exact_window`, and those it left to HiGHS), ``discarded_layers``, ``membership_tests``, ``witnesses`` (tests
 proved by a completion), ``lp_witnesses``, ``lp_whole`` (tests that needed the
 whole remaining network), ``lp_undecided`` (tests no solver could decide within its
 tolerance: the prefix lies on the edge of the feasible set and the draw is rejected,
@@ -124,6 +128,7 @@ from ..lp.formulation import Formulation
 from ..lp.backends.highs import FreshWindow, HighsWindow
 from ..options import Option
 from .._kernels.exact_tail import transplant
+from .._kernels.exact_window import CompiledWindow
 from ._propagate import (CERT_EFFORT_FIELDS, DEAD_END, EFFORT_FIELDS, NEED_LP, OK, certify_kernel, complete_kernel,
                          last_witnessed, window_kernel, window_record)
 from .base import IndependentSampler
@@ -224,6 +229,9 @@ class ExactSampler(IndependentSampler):
         self.window_witness_layers = 4
         self.repair_layers = 2  # layers above a dead end searched by the window repair
         self.max_repairs = 20  # repairs at one dead-end layer before the membership tests take over
+        self.fast_max_iter = 200  # simplex pivots of the compiled repair window before HiGHS decides
+        self._fast = None  # the compiled repair window (regular lattice), built at the first repair
+        self._fast_orders = {}
         self.last_rejections = []
         self.last_repairs = []
         if fallback == "exact" and method != "propagate":
@@ -247,6 +255,8 @@ class ExactSampler(IndependentSampler):
         # the persistent HiGHS window models are rebuilt where the sampler is unpickled
         state = dict(self.__dict__)
         state["_windows"] = {}
+        state["_fast_orders"] = {}
+        state["_fast"] = None
         return state
 
     OPTIONS = (
@@ -696,8 +706,16 @@ class ExactSampler(IndependentSampler):
             if end <= lo:
                 return None
             win = self._window(z + 1 - zt)
+            fast = not self._general and zt == z - 1
+            holder = [win]  # the window whose certificate refuted the last prefix tested
 
             def refuted(t):
+                if fast:
+                    ok = self._fast_window(zt, orders[zt], t - first, arrays, eff)
+                    if ok is not None:
+                        holder[0] = self._fast
+                        return ok is False
+                holder[0] = win
                 calls, seconds = win.calls, win.seconds
                 win.load(zt, arrays[:4], orders[zt][:t - first])
                 ok = win.feasible()
@@ -729,7 +747,7 @@ class ExactSampler(IndependentSampler):
             if loaded != hi and not refuted(hi):
                 return None
             b = hi - 1
-            cut = self._refuted_segment(win, zt, orders[zt][b - first], arrays)
+            cut = self._refuted_segment(holder[0], zt, orders[zt][b - first], arrays)
             if cut is None:
                 return None
             if cut == "all":
@@ -739,6 +757,29 @@ class ExactSampler(IndependentSampler):
                 return None
             return b, cut[0], cut[1]
         return None
+
+    def _fast_window(self, z, order, k, arrays, eff):
+        """The repair window of rows ``z .. z + 2`` by the compiled LP in ``p``; True, False (proved) or None.
+
+        :class:`granlp._kernels.exact_window.CompiledWindow` looks for a point or a
+        Farkas combination of the window's rows in the free ``p`` (the rest of layer
+        ``z`` after its first ``k`` beads in ``order``, and layer ``z + 1``); a
+        combination found is mapped to multipliers of granlp's equilibrium rows and
+        counts only when the compiled Farkas check verifies it there (the window
+        then holds it as its certificate).  A point is a "maybe", as HiGHS's is.
+        None (the LP undecided, or its certificate not verified): HiGHS decides
+        (``repair_fast_undecided``).  Nothing is carried from one test to the next.
+        """
+        if self._fast is None:
+            self._fast = CompiledWindow(self._lat, self._form, max_iter=self.fast_max_iter)
+        vis = self._fast_orders.get(z)
+        if vis is None:
+            vis = self._fast_orders[z] = np.asarray(order, dtype=np.int64)
+        eff["repair_fast"] += 1
+        ok = self._fast.test(z, arrays, vis, k)
+        if ok is None:
+            eff["repair_fast_undecided"] += 1
+        return ok
 
     def _refuted_segment(self, win, z, i, arrays):
         """What is left of bead ``(z, i)``'s proposal interval after the window's certificate.
@@ -848,6 +889,7 @@ class ExactSampler(IndependentSampler):
         # left by the previous one would change which certificate a repair finds, so
         # the result would depend on what the sampler drew before, not on its seed alone
         self._windows = {}
+        self._fast_orders = {}  # (the visiting order of a layer is the network's)
         orders, cum = None, None  # the visiting order, built at the first dead end
         if t0:
             orders, cum = self._orders(start, direction)
@@ -979,7 +1021,7 @@ class ExactSampler(IndependentSampler):
             eff.update({"rejections": 0, "discarded_layers": 0, "membership_tests": 0, "witnesses": 0,
                         "window_witnesses": 0, "lp_witnesses": 0, "lp_whole": 0,
                         "lp_undecided": 0, "witness_draws": 0, "repairs": 0, "repair_lps": 0, "repair_witnesses": 0,
-                        "repair_handovers": 0})
+                        "repair_handovers": 0, "repair_fast": 0, "repair_fast_undecided": 0})
         return eff
 
     def build(self, rng):

@@ -37,7 +37,7 @@ import numpy as np
 from ...errors import SolverError
 from . import RawSolution, stale
 
-__all__ = ["HighsBackend", "METHODS", "new_highs", "pass_model", "HighsWindow", "FreshWindow"]
+__all__ = ["HighsBackend", "METHODS", "new_highs", "pass_model", "HighsWindow", "FreshWindow", "recheck_certificate"]
 
 #: HiGHS methods: interior point + crossover, dual simplex, primal simplex.
 METHODS = ("ipm", "simplex", "primal")
@@ -233,6 +233,40 @@ class _Transposed:
         self.shape = A.shape
 
 
+def recheck_certificate(c, kk, old, new, rel_tol=1e-9):
+    """A verified Farkas check redone with one fixed bead's forces changed (its margin is affine in them).
+
+    The check of :func:`granlp.lp.certificate.check_farkas` (the sign of the
+    multipliers kept) with that bead's term of ``R(y)`` and of the scale replaced.
+
+    Parameters
+    ----------
+    c : CertificateCheck
+        The verified check (its ``r``, ``A_eq^T y`` per column of the block, is used).
+    kk : int
+        The bead's position in the block (its columns ``4 kk .. 4 kk + 3``).
+    old, new : array_like, shape (4,)
+        Its ``q1, q2, s1, s2`` in the check and the ones to check (physical units).
+    rel_tol : float
+        Required relative margin (as the check's).
+
+    Returns
+    -------
+    CertificateCheck
+    """
+    from ..certificate import CertificateCheck
+
+    R = c.r[4 * kk:4 * kk + 4]
+    old = np.asarray(old, dtype=float)
+    new = np.asarray(new, dtype=float)
+    upper = c.upper + float(R @ new) - float(R @ old)
+    scale = c.scale + float(np.abs(R * new).sum()) - float(np.abs(R * old).sum())
+    margin = c.lower - upper
+    rel = margin / scale if scale > 0 else (np.inf if margin > 0 else -np.inf)
+    return CertificateCheck(ok=bool(np.isfinite(margin) and margin > 0 and rel > rel_tol), lower=c.lower,
+                            upper=upper, margin=margin, relative=float(rel), scale=scale, r=c.r)
+
+
 class HighsWindow:
     """A band of layers of the network, everything above fixed, as one HiGHS model kept alive.
 
@@ -295,6 +329,7 @@ class HighsWindow:
         self._state = None
         self._layers = {}
         self._rows_z = None
+        self._pending = None
 
     def _span(self, z):
         """Bead ranges ``(k_above, k0, k1)``: layer ``z - 1`` from ``k_above``, rows of beads ``k0 .. k1 - 1``."""
@@ -402,16 +437,26 @@ class HighsWindow:
                 v = np.asarray(arr, dtype=float)[z, prefix] / m
                 lo[4 * kk + j] = v
                 hi[4 * kk + j] = v
-        h = self.h
-        h.changeColsBounds(lo.size, np.arange(lo.size, dtype=np.int32), lo, hi)
-        if self._rows_z != z:  # the row bounds depend on the layer alone
-            h.changeRowsBounds(rlo.size, np.arange(rlo.size, dtype=np.int32), rlo, rhi)
-            self._rows_z = z
+        # the bounds reach HiGHS only when it solves (:meth:`_push`): a verdict found
+        # without it (:meth:`verify`) costs no bound change
+        self._pending = (lo, hi, z, rlo, rhi)
         fixed = np.zeros(F.n_beads, dtype=bool)
         fixed[ka:k0] = z > 0
         if prefix.size:
             fixed[kk + ka] = True
         self._state = (z, m, ka, k0, k1, fixed, forces)
+
+    def _push(self):
+        """Pass the bounds of the last :meth:`load` to HiGHS (once)."""
+        if self._pending is None:
+            return
+        lo, hi, z, rlo, rhi = self._pending
+        h = self.h
+        h.changeColsBounds(lo.size, np.arange(lo.size, dtype=np.int32), lo, hi)
+        if self._rows_z != z:  # the row bounds depend on the layer alone
+            h.changeRowsBounds(rlo.size, np.arange(rlo.size, dtype=np.int32), rlo, rhi)
+            self._rows_z = z
+        self._pending = None
 
     def feasible(self):
         """Whether the loaded window has a point: True, False (proved) or None (undecided).
@@ -427,6 +472,7 @@ class HighsWindow:
 
         hp = self.hp
         h = self.h
+        self._push()
         t0 = time.perf_counter()
         h.run()
         self.seconds += time.perf_counter() - t0
@@ -475,22 +521,12 @@ class HighsWindow:
         """
         if self.certificate is None:
             raise SolverError("recheck needs a verified certificate of the last solve")
-        from ..certificate import CertificateCheck
-
         z, m, ka, k0, k1, fixed, forces = self._state
         k = int(self.form.bead_index[z, i])
         if not fixed[k]:
             raise SolverError(f"bead ({z}, {i}) is not fixed in the window")
-        c = self.certificate
-        R = c.r[4 * (k - ka):4 * (k - ka) + 4]
         old = np.array([float(np.asarray(a)[z, i]) for a in forces])
-        new = np.asarray(values, dtype=float)
-        upper = c.upper + float(R @ new) - float(R @ old)
-        scale = c.scale + float(np.abs(R * new).sum()) - float(np.abs(R * old).sum())
-        margin = c.lower - upper
-        rel = margin / scale if scale > 0 else (np.inf if margin > 0 else -np.inf)
-        return CertificateCheck(ok=bool(np.isfinite(margin) and margin > 0 and rel > rel_tol), lower=c.lower,
-                                upper=upper, margin=margin, relative=float(rel), scale=scale, r=c.r)
+        return recheck_certificate(self.certificate, k - ka, old, values, rel_tol)
 
     def feasible_inside(self, delta):
         """Solve the loaded window with every free bead's cone rows tightened by ``delta``.
@@ -516,6 +552,7 @@ class HighsWindow:
         rows = (3 * n + 4 * free[:, None] + np.arange(4)).ravel().astype(np.int32)
         inf = self.hp.kHighsInf
         h = self.h
+        self._push()
         h.changeRowsBounds(rows.size, rows, np.full(rows.size, float(delta)), np.full(rows.size, inf))
         t0 = time.perf_counter()
         h.run()
@@ -544,8 +581,40 @@ class HighsWindow:
         s2 = x[off + 3:4 * (k1 - ka):4]
         return F.bead_z[k0:k1], F.bead_i[k0:k1], (s1 - s2) * m
 
+    def verify(self, y_eq):
+        """Whether given multipliers of the loaded window's equilibrium rows prove it has no point.
+
+        The same check as an infeasible solve's (:meth:`_verify`), for multipliers
+        found elsewhere (the exact sampler's compiled window LP); when they verify,
+        they become :attr:`certificate` (so :meth:`recheck` works with them).  No
+        HiGHS solve; the window's model must exist (built by :meth:`load`).
+
+        Parameters
+        ----------
+        y_eq : numpy.ndarray, shape (3 n,)
+            Multipliers of the equilibrium rows ``3 (k - k0) + r`` of the window's
+            beads ``k`` (physical units, either sign).
+
+        Returns
+        -------
+        bool
+            True when the Farkas check verifies (a proof); False proves nothing.
+        """
+        z, m, ka, k0, k1, fixed, forces = self._state
+        y = np.asarray(y_eq, dtype=float)
+        if y.shape != (3 * (k1 - k0),):
+            raise SolverError(f"verify needs {3 * (k1 - k0)} multipliers, got shape {y.shape}")
+        chk = self._verify_rows(y)
+        self.certificate = chk if chk.ok else None
+        return bool(chk.ok)
+
     def _verify(self, ray):
-        """The window's row multipliers as a certificate of the whole network, verified.
+        """The window's row multipliers (HiGHS's scaled dual ray) as a certificate of the whole network, verified."""
+        z, m, ka, k0, k1, fixed, forces = self._state
+        return self._verify_rows(ray[: 3 * (k1 - k0)] / m)
+
+    def _verify_rows(self, y_eq):
+        """The Farkas check of physical multipliers ``y_eq`` of the window's equilibrium rows.
 
         Multipliers outside the window's equilibrium rows are zero, so the check
         only needs the window's own columns (layers ``z - 1 .. zb``): granlp's
@@ -558,7 +627,7 @@ class HighsWindow:
         z, m, ka, k0, k1, fixed, forces = self._state
         zi, ii = F.bead_z[ka:k1], F.bead_i[ka:k1]
         vals = np.stack([np.asarray(a, dtype=float)[zi, ii] for a in forces], axis=1)
-        return check_farkas(self._A_eq, F.row_lo[3 * k0:3 * k1], ray[: 3 * (k1 - k0)] / m, F.slopes[ka:k1],
+        return check_farkas(self._A_eq, F.row_lo[3 * k0:3 * k1], y_eq, F.slopes[ka:k1],
                             F.layer_load[zi], fixed[ka:k1], vals)
 
 
