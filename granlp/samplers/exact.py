@@ -143,6 +143,10 @@ METHODS = ("propagate", "certify", "lp")
 FALLBACKS = ("exact", "lp", "certify", "redraw", "raise")
 
 
+class _Restart(Exception):
+    """A network attempt abandoned (rejection or whole-network LP budget); drawn again from its first layer."""
+
+
 class ExactSampler(IndependentSampler):
     """Sequential sampler with exact conditional intervals (see the module docstring).
 
@@ -232,6 +236,13 @@ class ExactSampler(IndependentSampler):
         self.fast_max_iter = 200  # simplex pivots of the compiled repair window before HiGHS decides
         self._fast = None  # the compiled repair window (regular lattice), built at the first repair
         self._fast_orders = {}
+        # a network is drawn again from its first layer (its random stream going on) when
+        # its rejections exceed max_fallbacks or its membership tests needed more than
+        # max_whole_lps whole-network LPs (a history that reached a sliver of the polytope
+        # thinner than the solvers' tolerance); BuilderStalledError after max_restarts
+        self.max_whole_lps = 20
+        self.max_restarts = 3
+        self._whole_lps_at = self._rejections_at = 0  # the counts when the current attempt began
         self.last_rejections = []
         self.last_repairs = []
         if fallback == "exact" and method != "propagate":
@@ -667,10 +678,12 @@ class ExactSampler(IndependentSampler):
                 # interval by at most that tolerance
                 eff["lp_undecided"] += 1
                 eff["lp_seconds"] += time.perf_counter() - t0
+                self._whole_budget(eff)
                 return False, math.nan
         eff["lp_calls"] += 1
         eff["lp_whole"] += 1
         eff["lp_seconds"] += time.perf_counter() - t0
+        self._whole_budget(eff)
         if res.status == "infeasible":
             return False, math.nan
         if res.status != "optimal":
@@ -678,6 +691,11 @@ class ExactSampler(IndependentSampler):
         eff["lp_witnesses"] += 1
         net = res.network
         return True, float(np.asarray(net.s1)[0][zt, bead] - np.asarray(net.s2)[0][zt, bead])
+
+    def _whole_budget(self, eff):
+        """Abandon the attempt (:class:`_Restart`) once it has needed more than ``max_whole_lps`` whole-network LPs."""
+        if eff["lp_whole"] + eff["lp_undecided"] > self._whole_lps_at + self.max_whole_lps:
+            raise _Restart("whole-network LP budget exhausted")
 
     def _repair(self, z, proven, orders, cum, start, direction, arrays, eff):
         """At a dead end of layer ``z``: a draw just above refuted by a window LP alone, and what is left of its interval.
@@ -921,8 +939,8 @@ class ExactSampler(IndependentSampler):
                 eff["repairs"] += 1
                 eff["rejections"] += 1
                 eff["discarded_layers"] += z - zb
-                if eff["rejections"] > self.max_fallbacks:
-                    raise BuilderStalledError("exact fallback: rejection budget exhausted", eff)
+                if eff["rejections"] - self._rejections_at > self.max_fallbacks:
+                    raise _Restart("rejection budget exhausted")
                 rejected.append((b, zb, orders[zb][kb], arrays[4][zb, orders[zb][kb]]))
                 repaired.append((*rejected[-1], lo, hi))
                 z, rk, ovr = zb, kb, (lo, hi)
@@ -956,8 +974,8 @@ class ExactSampler(IndependentSampler):
                 shrink = None
             eff["rejections"] += 1
             eff["discarded_layers"] += z - zb
-            if eff["rejections"] > self.max_fallbacks:
-                raise BuilderStalledError("exact fallback: rejection budget exhausted", eff)
+            if eff["rejections"] - self._rejections_at > self.max_fallbacks:
+                raise _Restart("rejection budget exhausted")
             shrink = (b, lo, hi, width0)
             rejected.append((b, zb, i, x))
             if b != proven:
@@ -1011,7 +1029,11 @@ class ExactSampler(IndependentSampler):
         ss = seed_sequence(seed)
         rng = np.random.default_rng(ss)
         eff = self._new_effort()
-        self._build_exact(rng, start, direction, arrays, eff, t0=int(t))
+        self._whole_lps_at = self._rejections_at = 0
+        try:
+            self._build_exact(rng, start, direction, arrays, eff, t0=int(t))
+        except _Restart as e:
+            raise BuilderStalledError(f"exact fallback: {e}", eff) from None
         return self._verified(arrays[:4], eff, ss)
 
     def _new_effort(self):
@@ -1021,7 +1043,7 @@ class ExactSampler(IndependentSampler):
             eff.update({"rejections": 0, "discarded_layers": 0, "membership_tests": 0, "witnesses": 0,
                         "window_witnesses": 0, "lp_witnesses": 0, "lp_whole": 0,
                         "lp_undecided": 0, "witness_draws": 0, "repairs": 0, "repair_lps": 0, "repair_witnesses": 0,
-                        "repair_handovers": 0, "repair_fast": 0, "repair_fast_undecided": 0})
+                        "repair_handovers": 0, "repair_fast": 0, "repair_fast_undecided": 0, "restarts": 0})
         return eff
 
     def build(self, rng):
@@ -1147,8 +1169,32 @@ class ExactRejection:
     """``fallback="exact"``: lazy rejection with membership tests (:meth:`ExactSampler._build_exact`)."""
 
     def build(self, sampler, rng, start, direction, arrays, eff):
-        """Draw a whole network into ``arrays``, effort into ``eff``."""
-        sampler._build_exact(rng, start, direction, arrays, eff)
+        """Draw a whole network into ``arrays``, effort into ``eff``.
+
+        An attempt that exhausts the rejection budget (``max_fallbacks``) or needs more
+        than ``max_whole_lps`` whole-network LPs is abandoned and the network drawn
+        again from its first layer, the random stream going on (``effort["restarts"]``;
+        after ``max_restarts``, :class:`~granlp.BuilderStalledError`).  The budgets
+        are counts, so a network still depends on its seed alone.  Such a history has
+        reached a sliver of the polytope thinner than the solvers' tolerance (seen
+        about once in 5000 networks of 15 x 1000 at mu = 0.4); drawing it again
+        conditions the measure on not reaching one, a change of at most the
+        restart rate in total variation, which the effort record counts.
+        """
+        for attempt in range(sampler.max_restarts + 1):
+            sampler._whole_lps_at = eff["lp_whole"] + eff["lp_undecided"]
+            sampler._rejections_at = eff["rejections"]
+            try:
+                sampler._build_exact(rng, start, direction, arrays, eff)
+                return
+            except _Restart as e:
+                reason = str(e)
+                if attempt == sampler.max_restarts:
+                    break
+                eff["restarts"] += 1
+                for a in arrays:
+                    a[...] = 0.0
+        raise BuilderStalledError(f"exact fallback: {reason} ({sampler.max_restarts} restarts)", eff)
 
 
 class LPLayers:
