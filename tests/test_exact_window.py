@@ -62,16 +62,17 @@ def _windows(piling, n, seed):
     return s, out
 
 
+@pytest.mark.parametrize("depth", [2, 3])
 @pytest.mark.parametrize("piling", sorted(PILINGS))
-def test_compiled_window_gives_the_verdicts_of_highs(piling):
+def test_compiled_window_gives_the_verdicts_of_highs(piling, depth):
     s, cases = _windows(piling, 80, 3)
     cw = CompiledWindow(s._lat, s._form)
-    win = HighsWindow(s._form, 2)
+    win = HighsWindow(s._form, depth)
     seen = {True: 0, False: 0}
     for a, order, k, arrays in cases:
         win.load(a, arrays[:4], order[:k])
         ok_h = win.feasible()
-        ok_c = cw.test(a, arrays, order, k)
+        ok_c = cw.test(a, arrays, order, k, depth)
         assert ok_c is not None, "the compiled window left a window undecided"
         assert ok_h is not None
         assert ok_c == ok_h, (a, k)
@@ -87,11 +88,11 @@ def _infeasible(piling, seed=4):
     cw = CompiledWindow(s._lat, s._form)
     tab = cw.tab
     for a, order, k, arrays in cases:
-        gi, gv, h, gam, bead, vid, p0 = window_rows(s._lat, a, tuple(arrays[:5]), order, k, tab.mean[a])
+        gi, gv, h, gam, bead, vid, p0 = window_rows(s._lat, a, 2, tuple(arrays[:5]), order, k, tab.mean[a])
         st, lam, pt, level, it = farkas_lp(gi, gv, h, p0, 1e-9, 200)
         if st != INFEASIBLE:
             continue
-        y = rows_multipliers(s._lat, tab, a, lam, gam, bead, vid)
+        y = rows_multipliers(s._lat, tab, a, 2, lam, gam, bead, vid)
         win = HighsWindow(s._form, 2)
         win.load(a, arrays[:4], order[:k])
         ka, k0, k1 = win._span(a)
@@ -161,3 +162,21 @@ def test_recheck_of_the_compiled_certificate_is_affine_in_the_drawn_value():
         if done >= 5:
             break
     assert done >= 3
+
+
+def test_the_compiled_drawing_loop_draws_the_python_loops_networks():
+    # the compiled loop (window kernel and compiled repairs, one call) against the Python
+    # loop with the same repairs: the same random stream and decisions, so the same networks
+    pb = gl.Problem.create(gl.slab(15, 30, lid=100.0), 0.2)
+    fast = ExactSampler(pb)
+    slow = ExactSampler(pb)
+    slow._repair_loop_start = lambda arrays, per: None
+    a = fast.run(4, seed=21)
+    b = slow.run(4, seed=21)
+    assert int(np.sum(a.effort["repairs"])) >= 2
+    for key in ("q1", "q2", "s1", "s2"):
+        assert np.array_equal(np.asarray(getattr(a, key)), np.asarray(getattr(b, key)))
+    for key in a.effort:
+        if key != "lp_seconds":
+            assert np.array_equal(a.effort[key], b.effort[key]), key
+    assert [r[:4] for r in fast.last_repairs] == [r[:4] for r in slow.last_repairs]

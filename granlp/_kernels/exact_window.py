@@ -88,9 +88,9 @@ def _sum_gamma(a1, b1, a2, b2, k):
     return b1, b2, -1.0, -1.0
 
 
-#: Slots of a bead's affine map: the constant and at most 5 ``p`` (its own, its two
-#: upper neighbours', their three upper neighbours').
-N_SLOT = 8
+#: Slots of a bead's affine map: the constant and the ``p`` of the beads above it in
+#: the window (at most 4 + 3 + 2 and its own in a window of rows of four layers).
+N_SLOT = 12
 
 
 @numba.njit(cache=True, inline="always")
@@ -114,7 +114,7 @@ def _add_slot(sv, ns, l, i, v):
 
 
 @numba.njit(cache=True)
-def _affine_maps(lat, a, out, order, k):
+def _affine_maps(lat, a, depth, out, order, k):
     """Every window bead's forces as affine maps of the free ``p`` (sparse: :data:`N_SLOT` slots).
 
     Returns ``(sv, ns, X, vid, n)``: bead ``(a + l, i)``'s force ``f`` is
@@ -131,8 +131,8 @@ def _affine_maps(lat, a, out, order, k):
     mask, ul, ur, lid, w, coef = lat.mask, lat.ul, lat.ur, lat.lid, lat.w, lat.coef
     D, W = mask.shape
     q1, q2, s1, s2, p = out
-    nl = min(3, D - a)
-    vid = np.full((2, W), -1, dtype=np.int64)
+    nl = min(depth + 1, D - a)
+    vid = np.full((max(nl - 1, 1), W), -1, dtype=np.int64)
     fixed = np.zeros(W, dtype=np.bool_)
     for kk in range(k):
         fixed[order[kk]] = True
@@ -140,10 +140,11 @@ def _affine_maps(lat, a, out, order, k):
     for kk in range(k, order.size):
         vid[0, order[kk]] = n
         n += 1
-    for i in range(W):
-        if mask[a + 1, i]:
-            vid[1, i] = n
-            n += 1
+    for l in range(1, nl - 1):
+        for i in range(W):
+            if mask[a + l, i]:
+                vid[l, i] = n
+                n += 1
     sv = np.full((nl, W, N_SLOT), -1, dtype=np.int64)
     ns = np.zeros((nl, W), dtype=np.int64)
     X = np.zeros((nl, W, 4, N_SLOT))
@@ -161,7 +162,7 @@ def _affine_maps(lat, a, out, order, k):
             if pb >= 0:
                 for s in range(ns[l - 1, pb]):
                     _add_slot(sv, ns, l, i, sv[l - 1, pb, s])
-            if l < 2 and vid[l, i] >= 0:
+            if l < nl - 1 and vid[l, i] >= 0:
                 _add_slot(sv, ns, l, i, vid[l, i])
             for s in range(ns[l, i]):
                 v = sv[l, i, s]
@@ -182,7 +183,7 @@ def _affine_maps(lat, a, out, order, k):
                         S2 = X[l - 1, pb, 3, sb]
                 v1, v2 = bead_base(coef, z, i, Q1, Q2, S1, S2, w if v == n else 0.0)
                 own = 0.0
-                if l < 2:
+                if l < nl - 1:
                     if v == n:
                         own = p[z, i] if (l == 0 and fixed[i]) else 0.0
                     elif vid[l, i] == v:
@@ -197,7 +198,7 @@ def _affine_maps(lat, a, out, order, k):
 
 
 @numba.njit(cache=True)
-def window_rows(lat, a, out, order, k, scale):
+def window_rows(lat, a, depth, out, order, k, scale):
     """The repair window's rows ``G p + h >= 0`` (module docstring), sparse.
 
     Parameters
@@ -205,7 +206,11 @@ def window_rows(lat, a, out, order, k, scale):
     lat : Lattice
         A regular lattice record (``kappa = 0``).
     a : int
-        The window's first layer (``a + 1 < depth``).
+        The window's first layer (``a + 1 <`` the piling's depth).
+    depth : int
+        Layers of rows below the first: rows of layers ``a .. a + depth`` (clipped at
+        the bottom); the ``p`` of all but the last are the variables, the last
+        layer's beads give their non-emptiness rows.
     out : tuple of five (depth, width) arrays
         ``q1, q2, s1, s2, p`` of the network drawn so far: layer ``a - 1`` is read
         (the lid when ``a = 0``), and the ``p`` of the prefix of layer ``a``.
@@ -227,16 +232,16 @@ def window_rows(lat, a, out, order, k, scale):
     gam : numpy.ndarray, shape (m, 4)
         Each row's vector on its bead's ``(q1, q2, s1, s2)``.
     bead : numpy.ndarray of int64, shape (m, 2)
-        Each row's bead: layer offset ``0 .. 2`` from ``a`` and column.
-    vid : numpy.ndarray of int64, shape (2, width)
-        Variable of each bead of layers ``a``, ``a + 1`` (-1: fixed or no bead).
+        Each row's bead: layer offset from ``a`` and column.
+    vid : numpy.ndarray of int64, shape (layers - 1, width)
+        Variable of each bead of the window's layers but the last (-1: fixed or no bead).
     p0 : numpy.ndarray, shape (n,)
         A start: each ``p`` at the middle of the interval its own bead's rows leave
         it, the variables before it at their start values (layer ``a`` first).
     """
     mask, slopes = lat.mask, lat.slopes
     D, W = mask.shape
-    sv, ns, X, vid, n = _affine_maps(lat, a, out, order, k)
+    sv, ns, X, vid, n = _affine_maps(lat, a, depth, out, order, k)
     nl = sv.shape[0]
     m = 0
     for l in range(nl):
@@ -256,7 +261,7 @@ def window_rows(lat, a, out, order, k, scale):
                 continue
             a1, b1, a2, b2 = bead_slopes(slopes, z, i)
             for r in range(4):
-                if l < 2:
+                if l < nl - 1:
                     g0, g1, g2, g3 = _cone_gamma(a1, b1, a2, b2, r)
                 else:
                     g0, g1, g2, g3 = _sum_gamma(a1, b1, a2, b2, r)
@@ -279,7 +284,7 @@ def window_rows(lat, a, out, order, k, scale):
     p0 = np.zeros(n)
     for c0 in range(0, m, 4):
         l = bead[c0, 0]
-        if l == 2:
+        if l == nl - 1:
             continue
         v = vid[l, bead[c0, 1]]
         lo = -math.inf
@@ -578,7 +583,7 @@ def tables(form):
 
 
 @numba.njit(cache=True)
-def rows_multipliers(lat, tab, a, lam, gam, bead, vid):
+def rows_multipliers(lat, tab, a, depth, lam, gam, bead, vid):
     """Multipliers ``y`` of the window's equilibrium rows (eq. 4) from a combination ``lam`` of its ``p`` rows.
 
     ``t_k = -sum_c lam_c gamma_c`` on every free bead's forces; ``A^T y = t`` on the
@@ -592,8 +597,8 @@ def rows_multipliers(lat, tab, a, lam, gam, bead, vid):
     ----------
     lat : Lattice
     tab : Tables
-    a : int
-        The window's first layer.
+    a, depth : int
+        The window's first layer and its layers of rows below it (:func:`window_rows`).
     lam, gam, bead, vid
         From :func:`farkas_lp` and :func:`window_rows`.
 
@@ -607,7 +612,7 @@ def rows_multipliers(lat, tab, a, lam, gam, bead, vid):
     mask, ul, ur = lat.mask, lat.ul, lat.ur
     D, W = mask.shape
     bidx, pinv, inc = tab.bead_index, tab.pinv, tab.inc
-    nl = min(3, D - a)
+    nl = min(depth + 1, D - a)
     k0 = tab.first[a]
     acc = np.zeros((nl, W, 4))
     for c in range(lam.size):
@@ -749,7 +754,7 @@ def farkas_check(tab, ka, k0, k1, y, fixed, vals, rel_tol):
 
 
 @numba.njit(cache=True)
-def window_test(lat, tab, a, out, order, k, tol, max_iter, rel_tol):
+def window_test(lat, tab, a, depth, out, order, k, tol, max_iter, rel_tol):
     """The repair window's verdict: rows in ``p``, the LP, and a found certificate verified.
 
     :func:`window_rows`, :func:`farkas_lp`; a combination found is mapped to the
@@ -761,10 +766,11 @@ def window_test(lat, tab, a, out, order, k, tol, max_iter, rel_tol):
     ----------
     lat : Lattice
     tab : Tables
-    a, out, order, k
+    a, depth, out, order, k
         As :func:`window_rows` (the unit is ``tab.mean[a]``).
     tol, max_iter
-        As :func:`farkas_lp`.
+        As :func:`farkas_lp` (at least ``4 (n + 1)`` pivots are allowed, ``n`` the
+        window's free ``p``).
     rel_tol : float
         The check's relative margin.
 
@@ -781,15 +787,15 @@ def window_test(lat, tab, a, out, order, k, tol, max_iter, rel_tol):
         Simplex pivots.
     """
     q1, q2, s1, s2, p = out
-    gi, gv, h, gam, bead, vid, p0 = window_rows(lat, a, out, order, k, tab.mean[a])
-    status, lam, pt, level, iters = farkas_lp(gi, gv, h, p0, tol, max_iter)
+    gi, gv, h, gam, bead, vid, p0 = window_rows(lat, a, depth, out, order, k, tab.mean[a])
+    status, lam, pt, level, iters = farkas_lp(gi, gv, h, p0, tol, max(max_iter, 4 * (p0.size + 1)))
     empty = (False, 0.0, 0.0, 0.0, 0.0, 0.0, np.zeros(0))
     if status != INFEASIBLE:
         return status, empty, iters
-    y = rows_multipliers(lat, tab, a, lam, gam, bead, vid)
+    y = rows_multipliers(lat, tab, a, depth, lam, gam, bead, vid)
     k0 = tab.first[a]
     ka = tab.first[a - 1] if a > 0 else k0
-    k1 = tab.first[min(a + 3, lat.mask.shape[0])]
+    k1 = tab.first[min(a + depth + 1, lat.mask.shape[0])]
     fixed = np.zeros(k1 - ka, dtype=np.bool_)
     vals = np.zeros((k1 - ka, 4))
     for kk in range(k0 - ka):
@@ -852,8 +858,8 @@ class CompiledWindow:
         self.certificate = None
         self._state = None
 
-    def test(self, a, out, order, k):
-        """Whether rows ``a .. a + 2`` have a point, layer ``a - 1`` and ``k`` beads of layer ``a`` fixed.
+    def test(self, a, out, order, k, depth=2):
+        """Whether rows ``a .. a + depth`` have a point, layer ``a - 1`` and ``k`` beads of layer ``a`` fixed.
 
         Parameters
         ----------
@@ -863,6 +869,8 @@ class CompiledWindow:
         order : numpy.ndarray of int64
             The beads of layer ``a`` in visiting order; the first ``k`` are fixed.
         k : int
+        depth : int
+            Layers of rows below ``a`` (2 or 3; clipped at the bottom).
 
         Returns
         -------
@@ -875,8 +883,8 @@ class CompiledWindow:
         self.calls += 1
         self.certificate = None
         out = tuple(out[:5])
-        st, chk, _ = window_test(self.lat, self.tab, int(a), out, order, int(k), self.tol, self.max_iter,
-                                 self.rel_tol)
+        st, chk, _ = window_test(self.lat, self.tab, int(a), int(depth), out, order, int(k), self.tol,
+                                 self.max_iter, self.rel_tol)
         if st == FEASIBLE:
             return True
         if st != INFEASIBLE:

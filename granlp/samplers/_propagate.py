@@ -35,7 +35,9 @@ import numba
 import numpy as np
 from numba.extending import overload
 
+from .. import _kernels as _K
 from ..equations import vertex_split
+from .._kernels.exact_window import window_test
 from ._tvpi import N_COND, consistency, inequalities
 from .._kernels.window import (
     CERT_EFFORT_FIELDS, DEAD_END, EDGE, EFFORT_FIELDS, EHI, ELO, HI, LO, NEED_LP, OK, S1, S2, SG, V1, V2, Effort,
@@ -44,7 +46,8 @@ from .._kernels.window import (
 )
 
 __all__ = ["Window", "Band", "window_record", "sigma_interval", "window_kernel", "complete_kernel", "propagate_rows",
-           "certify_kernel", "last_witnessed",
+           "certify_kernel", "last_witnessed", "repair_kernel", "REPAIR_CUT", "REPAIR_ALL", "REPAIR_NONE",
+           "REPAIR_UNDECIDED", "repair_loop", "LOOP_DONE", "LOOP_DEAD_END", "LOOP_BUDGET", "LOOP_FIELDS",
            "Effort", "EFFORT_FIELDS", "CERT_EFFORT_FIELDS", "DEAD_END", "OK", "NEED_LP"]
 
 
@@ -808,3 +811,286 @@ def last_witnessed(lat, win, start, direction, z, out):
         else:
             bad = m
     return good
+
+
+# ---------------------------------------------------------------------------
+# The exact fallback's window repair of the layer above a dead end, compiled
+# ---------------------------------------------------------------------------
+#: Outcomes of :func:`repair_kernel`: a draw refuted and the rest of its interval; the
+#: whole interval refuted; no repair (the membership tests decide); a window the
+#: compiled LP left undecided (the Python repair, with HiGHS, decides).
+REPAIR_CUT, REPAIR_ALL, REPAIR_NONE, REPAIR_UNDECIDED = 0, 1, 2, 3
+
+
+@numba.njit(cache=True, inline="always")
+def _recheck(chk, kk, old, new, rel_tol):
+    """``(ok, margin)`` of a verified check redone with fixed bead ``kk`` of its block at ``new``.
+
+    The arithmetic of :func:`granlp.lp.backends.highs.recheck_certificate`: the
+    bead's terms of ``R(y)`` and of the scale replaced (the margin is affine in its
+    forces), the same sign of the multipliers.
+    """
+    ok, lower, upper, margin, rel, scale, r = chk
+    du = 0.0
+    ds = 0.0
+    for f in range(4):
+        R = r[4 * kk + f]
+        du += R * new[f] - R * old[f]
+        ds += abs(R * new[f]) - abs(R * old[f])
+    up = upper + du
+    sc = scale + ds
+    mg = lower - up
+    if sc > 0:
+        rl = mg / sc
+    else:
+        rl = math.inf if mg > 0 else -math.inf
+    return (math.isfinite(mg) and mg > 0 and rl > rel_tol), mg
+
+
+@numba.njit(cache=True)
+def _segment(lat, tab, chk, z, i, out, rel_tol):
+    """:meth:`granlp.samplers.exact.ExactSampler._refuted_segment` for a compiled certificate.
+
+    The certificate ``chk`` (of :func:`granlp._kernels.exact_window.window_test`)
+    refutes the drawn value ``x`` of bead ``(z, i)``; it is checked again at the
+    ends of the bead's proposal interval and at cuts between the margin's zero and
+    ``x``, exactly as the Python method does.  The bead's forces at a value ``v`` are
+    the builder's (:func:`~granlp._kernels.incoming`, :func:`~granlp._kernels.bead_base`,
+    :func:`~granlp._kernels.bead_shift`, :func:`granlp.equations.vertex_split`).
+
+    Returns ``(status, lo, hi)``: :data:`REPAIR_CUT` with the interval left,
+    :data:`REPAIR_ALL`, or :data:`REPAIR_NONE` (no cut).
+    """
+    q1, q2, s1, s2, p, plo, phi = out
+    lo = plo[z, i]
+    hi = phi[z, i]
+    x = p[z, i]
+    if not lo < hi:
+        return REPAIR_NONE, lo, hi
+    Q1, Q2, S1, S2 = _K.incoming(lat.ul, lat.ur, lat.lid, q1, q2, s1, s2, z, i)
+    Sigma = S1 + S2
+    v1, v2 = _K.bead_base(lat.coef, z, i, Q1, Q2, S1, S2, lat.w)
+    kk = tab.bead_index[z, i] - (tab.first[z - 1] if z > 0 else tab.first[z])
+    old = np.array([q1[z, i], q2[z, i], s1[z, i], s2[z, i]])
+    new = np.zeros(4)
+    res = np.zeros(2)
+    margins = np.zeros(2)
+    for j in range(2):
+        v = lo if j == 0 else hi
+        u1, u2 = _K.bead_shift(lat.coef, z, i, v1, v2, v)
+        x1, x2 = vertex_split(Sigma, v)
+        new[0], new[1], new[2], new[3] = u1, u2, x1, x2
+        ok, mg = _recheck(chk, kk, old, new, rel_tol)
+        res[j] = 1.0 if ok else 0.0
+        margins[j] = mg
+    lo_ok, hi_ok = res[0] > 0, res[1] > 0
+    if lo_ok and hi_ok:
+        return REPAIR_ALL, lo, hi
+    if hi_ok or (not lo_ok and margins[1] > margins[0]):
+        e, other, m_e, m_o, e_ok = hi, lo, margins[1], margins[0], hi_ok
+    else:
+        e, other, m_e, m_o, e_ok = lo, hi, margins[0], margins[1], lo_ok
+    if not e_ok or not (min(other, e) < x < max(other, e)):
+        return REPAIR_NONE, lo, hi
+    g = (m_e - m_o) / (e - other)
+    v0 = e - m_e / g if g != 0 else other
+    if not (min(other, x) <= v0 <= max(other, x)):
+        v0 = other
+    for f in (1e-6, 1e-3, 0.03, 0.3, 1.0):
+        if f == 1.0:
+            return (REPAIR_CUT, lo, x) if e == hi else (REPAIR_CUT, x, hi)  # the certificate itself refutes x
+        v = v0 + f * (x - v0)
+        u1, u2 = _K.bead_shift(lat.coef, z, i, v1, v2, v)
+        x1, x2 = vertex_split(Sigma, v)
+        new[0], new[1], new[2], new[3] = u1, u2, x1, x2
+        ok, mg = _recheck(chk, kk, old, new, rel_tol)
+        if ok:
+            return (REPAIR_CUT, lo, v) if e == hi else (REPAIR_CUT, v, hi)
+    return REPAIR_NONE, lo, hi
+
+
+@numba.njit(cache=True)
+def repair_kernel(lat, win, tab, start, direction, z, k_lo, out, lp):
+    """The window repair of layer ``z`` (the layer above a dead end at ``z + 1``) in one compiled call.
+
+    The steps of :meth:`granlp.samplers.exact.ExactSampler._repair` for its first
+    band on the regular lattice: the compiled witness guesses the longest prefix
+    of layer ``z`` with a two-layer completion (:func:`last_witnessed`), the prefixes
+    of the layer from ``k_lo`` on are bisected on the window of rows ``z .. z + 2``
+    (:func:`granlp._kernels.exact_window.window_test`: a refutation counts only with
+    its certificate verified), and the certificate of the first refuted prefix
+    cuts the refuted draw's interval (:func:`_segment`).  Any window the compiled
+    LP leaves undecided stops it (:data:`REPAIR_UNDECIDED`): the Python repair then
+    does the same with HiGHS behind each test.
+
+    Parameters
+    ----------
+    lat, win, start, direction, out
+        As :func:`window_kernel` (``out`` the seven arrays; ``plo, phi`` hold each
+        draw's proposal interval).
+    tab : granlp._kernels.exact_window.Tables
+    z : int
+        The layer (``z + 1`` the dead end, ``z + 1 < depth``).
+    k_lo : int
+        Visiting positions before ``k_lo`` are proven (never refuted).
+    lp : (float, int, float)
+        The LP's tolerance and pivot cap, the check's relative margin.
+
+    Returns
+    -------
+    status : int
+        :data:`REPAIR_CUT`, :data:`REPAIR_ALL`, :data:`REPAIR_NONE` or :data:`REPAIR_UNDECIDED`.
+    kb : int
+        Visiting position of the refuted draw in layer ``z``.
+    lo, hi : float
+        Its new proposal interval (:data:`REPAIR_CUT`).
+    tests : int
+        Window tests made.
+    """
+    mask = lat.mask
+    W = mask.shape[1]
+    tol, max_iter, rel_tol = lp
+    order = np.empty(W, dtype=np.int64)
+    vis = order[:layer_order(mask, z, start, direction, order)]
+    end = vis.size
+    q1, q2, s1, s2, p, plo, phi = out
+    out5 = (q1, q2, s1, s2, p)
+    tests = 0
+    lo = k_lo
+    hi = end
+    loaded = -1
+    chk = (False, 0.0, 0.0, 0.0, 0.0, 0.0, np.zeros(0))
+    k = last_witnessed(lat, win, start, direction, z, out) if z + 2 < mask.shape[0] else -1
+    # (the same control flow as the Python repair: a guess, then bisection)
+    probe = -1
+    if k >= 0 and k + 1 > lo:
+        lo = k
+        probe = lo + 1
+    for step in range(2 * W + 4):
+        if probe < 0:
+            if hi - lo > 1:
+                probe = (lo + hi) // 2
+            elif loaded != hi:
+                probe = hi
+            else:
+                break
+        st, c, _ = window_test(lat, tab, z, 2, out5, vis, probe, tol, max_iter, rel_tol)
+        tests += 1
+        if st == 2:  # UNDECIDED
+            return REPAIR_UNDECIDED, 0, 0.0, 0.0, tests
+        if st == 1:  # refuted, verified
+            hi = probe
+            loaded = probe
+            chk = c
+        elif probe == hi:  # the whole band's prefix has a point: the culprit is elsewhere
+            return REPAIR_NONE, 0, 0.0, 0.0, tests
+        else:
+            lo = probe
+            loaded = -1
+        probe = -1
+    kb = hi - 1
+    status, a, b = _segment(lat, tab, chk, z, vis[kb], out, rel_tol)
+    return status, kb, a, b, tests
+
+
+#: Why :func:`repair_loop` returned: the network is drawn; a dead end its compiled
+#: repair did not settle (the Python repair and the membership tests take it); the
+#: rejection budget is exhausted.
+LOOP_DONE, LOOP_DEAD_END, LOOP_BUDGET = 0, 1, 2
+#: Fields of :func:`repair_loop`'s counters.
+LOOP_FIELDS = ("dead_ends", "repairs", "rejections", "discarded_layers", "repair_fast", "repair_witnesses")
+
+
+@numba.njit(cache=True)
+def repair_loop(lat, win, tab, start, direction, rng, state, out, effort, counts, records, limits):
+    """The exact fallback's drawing loop while every dead end is repaired by :func:`repair_kernel`.
+
+    The loop of :meth:`granlp.samplers.exact.ExactSampler._build_exact` restricted to
+    its first kind of step: draw with the one-layer window (:func:`window_kernel`,
+    the same calls, so the same random stream) until a dead end, repair it by the
+    compiled repair of the layer above (a draw refuted by a verified certificate,
+    its proposal interval cut), redraw from there.  It returns to the caller at the
+    first dead end that this does not settle (any other outcome of the repair, the
+    top layer, or ``max_repairs`` repairs at one layer), which then does what the
+    Python loop does; nothing is decided differently.
+
+    Parameters
+    ----------
+    lat, win, start, direction, rng, out, effort
+        As :func:`window_kernel`.
+    tab : granlp._kernels.exact_window.Tables
+    state : numpy.ndarray of float, shape (10,)
+        ``(z, k, lo, hi, proven)``: where drawing resumes (layer, visiting position,
+        the override of that draw's interval) and the proven prefix; updated; then,
+        for the dead end returned, the outcome of its compiled repair
+        ``(status, kb, lo, hi, tests)`` of :func:`repair_kernel` (status -1: none tried).
+    counts : numpy.ndarray of int64, shape (len(LOOP_FIELDS),)
+        Accumulates :data:`LOOP_FIELDS`.
+    records : (numpy.ndarray of float, shape (n, 6), numpy.ndarray of int64, shape (depth + 2,))
+        The repairs made, ``(b, zb, i, x, lo, hi)`` from row ``cnt[0]`` on (the
+        count ``cnt = records[1][depth:]`` is updated), and the repairs per
+        dead-end layer (``records[1][:depth]``).
+    limits : (int, int, float, int, float)
+        ``max_repairs``, the rejection budget, the LP's tolerance and pivot cap, the
+        check's relative margin.
+
+    Returns
+    -------
+    int
+        :data:`LOOP_DONE`, :data:`LOOP_DEAD_END` (``state[0]`` the dead-end layer) or
+        :data:`LOOP_BUDGET`.
+    """
+    D, W = lat.mask.shape
+    rec, per = records
+    max_repairs, budget, tol, max_iter, rel_tol = limits
+    z = int(state[0])
+    rk = int(state[1])
+    ovr_lo = state[2]
+    ovr_hi = state[3]
+    proven = int(state[4])
+    order = np.empty(W, dtype=np.int64)
+    while True:
+        z, status = window_kernel(lat, win, start, direction, rng, z, D, False, (rk, ovr_lo, ovr_hi), out, effort)
+        state[0] = z
+        if status != DEAD_END:
+            return LOOP_DONE
+        state[5] = -1.0  # (no repair tried at the dead end returned)
+        if z == 0 or per[z] >= max_repairs:
+            return LOOP_DEAD_END
+        zt = z - 1
+        first = 0
+        for zz in range(zt):
+            first += layer_order(lat.mask, zz, start, direction, order)
+        n = layer_order(lat.mask, zt, start, direction, order)
+        lo = max(first, proven)
+        if first + n <= lo:
+            return LOOP_DEAD_END
+        st, kb, c_lo, c_hi, tests = repair_kernel(lat, win, tab, start, direction, zt, lo - first, out,
+                                                  (tol, max_iter, rel_tol))
+        if st != REPAIR_CUT:
+            # the caller's repair takes it from this outcome
+            state[5], state[6], state[7], state[8], state[9] = st, kb, c_lo, c_hi, tests
+            return LOOP_DEAD_END
+        counts[0] += 1
+        counts[4] += tests
+        counts[5] += 1 if z + 1 < D else 0
+        per[z] += 1
+        counts[1] += 1
+        counts[2] += 1
+        counts[3] += 1  # z - zb with zb = z - 1
+        j = per[D]
+        if j < rec.shape[0]:
+            i = order[kb]
+            rec[j, 0] = first + kb
+            rec[j, 1] = zt
+            rec[j, 2] = i
+            rec[j, 3] = out[4][zt, i]
+            rec[j, 4] = c_lo
+            rec[j, 5] = c_hi
+        per[D] = j + 1
+        if counts[2] > budget:
+            return LOOP_BUDGET
+        z, rk, ovr_lo, ovr_hi = zt, kb, c_lo, c_hi
+        state[1] = rk
+        state[2] = ovr_lo
+        state[3] = ovr_hi

@@ -129,8 +129,9 @@ from ..lp.backends.highs import FreshWindow, HighsWindow
 from ..options import Option
 from .._kernels.exact_tail import transplant
 from .._kernels.exact_window import CompiledWindow
-from ._propagate import (CERT_EFFORT_FIELDS, DEAD_END, EFFORT_FIELDS, NEED_LP, OK, certify_kernel, complete_kernel,
-                         last_witnessed, window_kernel, window_record)
+from ._propagate import (CERT_EFFORT_FIELDS, DEAD_END, EFFORT_FIELDS, LOOP_BUDGET, LOOP_DONE, LOOP_FIELDS, NEED_LP, OK,
+                         REPAIR_ALL, REPAIR_CUT, REPAIR_NONE, certify_kernel, complete_kernel, last_witnessed,
+                         repair_kernel, repair_loop, window_kernel, window_record)
 from .base import IndependentSampler
 
 #: The window LP of one position, built fresh (:class:`granlp.lp.backends.highs.FreshWindow`).
@@ -145,6 +146,26 @@ FALLBACKS = ("exact", "lp", "certify", "redraw", "raise")
 
 class _Restart(Exception):
     """A network attempt abandoned (rejection or whole-network LP budget); drawn again from its first layer."""
+
+
+class _LayerOrders:
+    """The visiting order of each layer (its existing beads, as a list), made when first asked for."""
+
+    def __init__(self, idx, keep):
+        self._idx, self._keep = idx, keep
+        self._rows = {}
+
+    def __getitem__(self, z):
+        row = self._rows.get(z)
+        if row is None:
+            row = self._rows[z] = self._idx[z][self._keep[z]].tolist()
+        return row
+
+    def __len__(self):
+        return len(self._idx)
+
+    def __iter__(self):
+        return (self[z] for z in range(len(self)))
 
 
 class ExactSampler(IndependentSampler):
@@ -234,6 +255,9 @@ class ExactSampler(IndependentSampler):
         self.repair_layers = 2  # layers above a dead end searched by the window repair
         self.max_repairs = 20  # repairs at one dead-end layer before the membership tests take over
         self.fast_max_iter = 200  # simplex pivots of the compiled repair window before HiGHS decides
+        # the compiled repair window on the regular lattice up to this width: its dense simplex costs
+        # O(width^2) a pivot and about 4 width pivots, measured dearer than HiGHS at width 50
+        self.fast_width = 24
         self._fast = None  # the compiled repair window (regular lattice), built at the first repair
         self._fast_orders = {}
         # a network is drawn again from its first layer (its random stream going on) when
@@ -487,9 +511,8 @@ class ExactSampler(IndependentSampler):
         idx = (np.asarray(start, dtype=np.int64)[:, None]
                + np.asarray(direction, dtype=np.int64)[:, None] * np.arange(W)) % W
         keep = mask[np.arange(D)[:, None], idx]
-        orders = [row[k].tolist() for row, k in zip(idx, keep)]
         cum = np.concatenate([[0], np.cumsum(keep.sum(axis=1))]).astype(np.int64)
-        return orders, cum
+        return _LayerOrders(idx, keep), cum
 
     def _layer_order(self, z, start, direction):
         """The existing beads of layer ``z`` in visiting order (from ``start[z]``, step ``direction[z]``)."""
@@ -697,7 +720,7 @@ class ExactSampler(IndependentSampler):
         if eff["lp_whole"] + eff["lp_undecided"] > self._whole_lps_at + self.max_whole_lps:
             raise _Restart("whole-network LP budget exhausted")
 
-    def _repair(self, z, proven, orders, cum, start, direction, arrays, eff):
+    def _repair(self, z, proven, orders, cum, start, direction, arrays, eff, known=None):
         """At a dead end of layer ``z``: a draw just above refuted by a window LP alone, and what is left of its interval.
 
         For a band layer ``zt = z - 1`` (then ``z - 2``, ``repair_layers`` in all), the
@@ -709,7 +732,11 @@ class ExactSampler(IndependentSampler):
         whole-network interval ``I``, whatever the draws before it).  The
         certificate's margin is affine in that draw's value, so it refutes a whole
         segment of the draw's proposal interval (:meth:`_refuted_segment`); the
-        interval left contains ``I``.
+        interval left contains ``I``.  On the regular lattice the first band is
+        done in one compiled call (:func:`granlp.samplers._propagate.repair_kernel`;
+        ``known``: its outcome at this dead end when the compiled drawing loop has
+        already made it), and each window test of the other bands by the compiled
+        LP first (:meth:`_fast_window`), HiGHS when that is undecided.
 
         Returns
         -------
@@ -723,13 +750,34 @@ class ExactSampler(IndependentSampler):
             lo = max(first, proven)
             if end <= lo:
                 return None
+            fast = self._use_fast() and zt == z - 1
+            if fast:
+                # the whole band in one compiled call; HiGHS behind each test when it is undecided
+                if self._fast is None:
+                    self._fast = CompiledWindow(self._lat, self._form, max_iter=self.fast_max_iter)
+                if known is not None:  # the compiled loop's own outcome at this dead end
+                    st, kb, c_lo, c_hi, tests = known
+                else:
+                    st, kb, c_lo, c_hi, tests = repair_kernel(self._lat, self._win, self._fast.tab, start, direction,
+                                                              zt, lo - first, tuple(arrays),
+                                                              (1e-9, self.fast_max_iter, 1e-9))
+                eff["repair_fast"] += tests
+                eff["repair_witnesses"] += int(z + 1 < self.problem.shape[0])
+                if st == REPAIR_CUT:
+                    return first + kb, c_lo, c_hi
+                if st == REPAIR_NONE:
+                    return None
+                if st == REPAIR_ALL:
+                    if kb == 0 and first > proven:
+                        continue  # the culprit is in the layer above
+                    return None
+                eff["repair_fast_undecided"] += 1
             win = self._window(z + 1 - zt)
-            fast = not self._general and zt == z - 1
             holder = [win]  # the window whose certificate refuted the last prefix tested
 
             def refuted(t):
-                if fast:
-                    ok = self._fast_window(zt, orders[zt], t - first, arrays, eff)
+                if self._use_fast():
+                    ok = self._fast_window(zt, z + 1 - zt, orders[zt], t - first, arrays, eff)
                     if ok is not None:
                         holder[0] = self._fast
                         return ok is False
@@ -776,8 +824,8 @@ class ExactSampler(IndependentSampler):
             return b, cut[0], cut[1]
         return None
 
-    def _fast_window(self, z, order, k, arrays, eff):
-        """The repair window of rows ``z .. z + 2`` by the compiled LP in ``p``; True, False (proved) or None.
+    def _fast_window(self, z, depth, order, k, arrays, eff):
+        """The repair window of rows ``z .. z + depth`` by the compiled LP in ``p``; True, False (proved) or None.
 
         :class:`granlp._kernels.exact_window.CompiledWindow` looks for a point or a
         Farkas combination of the window's rows in the free ``p`` (the rest of layer
@@ -794,7 +842,7 @@ class ExactSampler(IndependentSampler):
         if vis is None:
             vis = self._fast_orders[z] = np.asarray(order, dtype=np.int64)
         eff["repair_fast"] += 1
-        ok = self._fast.test(z, arrays, vis, k)
+        ok = self._fast.test(z, arrays, vis, k, depth)
         if ok is None:
             eff["repair_fast_undecided"] += 1
         return ok
@@ -917,24 +965,32 @@ class ExactSampler(IndependentSampler):
         shrink = None  # (bead position, lo, hi, first width) of the bead after the proven prefix
         history = []  # the proven prefixes (and witness values) before the current one
         rejected = []
-        repairs_at = {}  # window repairs per dead-end layer
+        per = np.zeros(D + 1, dtype=np.int64)  # window repairs per dead-end layer (and the compiled loop's count)
         repaired = []
+        loop = self._repair_loop_start(arrays, per)
         z, rk = self._position(cum, proven) if t0 else (0, 0)
         ovr = (-math.inf, math.inf)
         while True:
-            z, status = self._kernel(z, D, start, direction, rng, arrays, keff, resume_k=rk, ovr=ovr)
+            if loop is not None:
+                # the compiled loop while its repairs settle every dead end (the same draws and decisions)
+                z, status = self._repair_loop(loop, z, rk, ovr, proven, start, direction, rng, arrays, keff, eff,
+                                              rejected, repaired)
+            else:
+                z, status = self._kernel(z, D, start, direction, rng, arrays, keff, resume_k=rk, ovr=ovr)
             if status != DEAD_END:
                 break
             eff["dead_ends"] += 1
             if orders is None:
                 orders, cum = self._orders(start, direction)
-            here = repairs_at.get(z, 0)
-            rep = self._repair(z, proven, orders, cum, start, direction, arrays, eff) if 0 < z and here < self.max_repairs else None
+            here = int(per[z])
+            known = loop.pop("known", None) if loop is not None else None
+            rep = (self._repair(z, proven, orders, cum, start, direction, arrays, eff, known)
+                   if 0 < z and here < self.max_repairs else None)
             if rep is not None:
                 # a draw refuted by a window's verified certificate, and the segment of its
                 # interval the certificate refutes removed: redraw it from the rest
                 b, lo, hi = rep
-                repairs_at[z] = here + 1
+                per[z] = here + 1
                 zb, kb = self._position(cum, b)
                 eff["repairs"] += 1
                 eff["rejections"] += 1
@@ -985,6 +1041,46 @@ class ExactSampler(IndependentSampler):
         eff.update({k: int(v) for k, v in zip(EFFORT_FIELDS, keff) if k != "dead_ends"})
         self.last_rejections = rejected
         self.last_repairs = repaired
+
+    def _use_fast(self):
+        """Whether the repair's windows go to the compiled LP first (regular lattice, width up to ``fast_width``)."""
+        return not self._general and self.problem.shape[1] <= self.fast_width
+
+    def _repair_loop_start(self, arrays, per):
+        """The state of the compiled drawing loop of a network (regular lattice), or None."""
+        if not self._use_fast() or self.window != 1:
+            return None
+        if self._fast is None:
+            self._fast = CompiledWindow(self._lat, self._form, max_iter=self.fast_max_iter)
+        rec = np.empty((min(self.max_fallbacks + 1, 100000), 6))
+        return {"rec": rec, "per": per, "seen": 0, "counts": np.zeros(len(LOOP_FIELDS), dtype=np.int64)}
+
+    def _repair_loop(self, loop, z, rk, ovr, proven, start, direction, rng, arrays, keff, eff, rejected, repaired):
+        """Draw from ``(z, rk)`` by :func:`granlp.samplers._propagate.repair_loop`; ``(z, status)`` as :meth:`_kernel`.
+
+        The loop's repairs are added to the effort record and to ``rejected``,
+        ``repaired`` as the Python loop adds its own.
+        """
+        state = np.array([z, rk, ovr[0], ovr[1], proven, -1, 0, 0, 0, 0], dtype=float)
+        counts = loop["counts"]
+        counts[:] = 0
+        limits = (int(self.max_repairs), int(self.max_fallbacks - (eff["rejections"] - self._rejections_at)), 1e-9,
+                  int(self.fast_max_iter), 1e-9)
+        code = repair_loop(self._lat, self._win, self._fast.tab, start, direction, rng, state, tuple(arrays), keff,
+                           counts, (loop["rec"], loop["per"]), limits)
+        for k, v in zip(LOOP_FIELDS, counts):
+            eff[k] += int(v)
+        rec, n = loop["rec"], int(loop["per"][-1])
+        for j in range(loop["seen"], min(n, rec.shape[0])):
+            b, zb, i, x, lo, hi = rec[j]
+            rejected.append((int(b), int(zb), int(i), float(x)))
+            repaired.append((*rejected[-1], float(lo), float(hi)))
+        loop["seen"] = n
+        if code == LOOP_BUDGET:
+            raise _Restart("rejection budget exhausted")
+        loop["known"] = None if state[5] < 0 else (int(state[5]), int(state[6]), float(state[7]), float(state[8]),
+                                                   int(state[9]))
+        return int(state[0]), (OK if code == LOOP_DONE else DEAD_END)
 
     def complete(self, net, start, direction, t, seed=None):
         """Draw the rest of a network by the exact sequential measure, its first draws given.
