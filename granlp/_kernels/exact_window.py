@@ -315,7 +315,7 @@ def window_rows(lat, a, depth, out, order, k, scale):
 
 @numba.njit(cache=True)
 def _price(gi, gv, hs, d, t, inb, tol, bland):
-    """The entering row multiplier (-1: none) and the smallest row at the primal point ``d``.
+    """The entering row multiplier (-1: none), the smallest row at the primal point ``d`` and the entering reduced cost.
 
     The reduced cost of row ``c``'s multiplier is its slack at the point less the
     level ``t``; the most negative enters (Bland: the first below ``-tol``).
@@ -323,6 +323,7 @@ def _price(gi, gv, hs, d, t, inb, tol, bland):
     m, ns = gi.shape
     q = -1
     best = -tol
+    rcq = 0.0
     smin = math.inf
     for c in range(m):
         s = hs[c]
@@ -339,10 +340,12 @@ def _price(gi, gv, hs, d, t, inb, tol, bland):
         if bland:
             if q < 0 and rc < -tol:
                 q = c
+                rcq = rc
         elif rc < best:
             best = rc
             q = c
-    return q, smin
+            rcq = rc
+    return q, smin, rcq
 
 
 @numba.njit(cache=True)
@@ -380,6 +383,16 @@ def _leaving(basis, col, Binv, m, bland):
             ratio = x
             big = abs(a_r)
     return lv, ratio
+
+
+@numba.njit(cache=True)
+def _multipliers(basis, Binv, lam):
+    """The rows' multipliers of the current basis (``B^-1 e_n``), into ``lam`` (the rest 0)."""
+    m = lam.size
+    n1 = basis.size
+    for r in range(n1):
+        if basis[r] < m:
+            lam[basis[r]] = max(Binv[r, n1 - 1], 0.0)
 
 
 @numba.njit(cache=True)
@@ -459,27 +472,28 @@ def farkas_lp(gi, gv, h, p0, tol, max_iter):
     degenerate = 0
     lam = np.zeros(m)
     for it in range(max_iter + 1):
-        # simplex multipliers pi = cB^T Binv: d = -pi[:n] (the shift from p0), t = pi[n]
-        for j in range(N1):
-            s = 0.0
-            for r in range(N1):
-                s += cB[r] * Binv[r, j]
-            pi[j] = s
+        # simplex multipliers pi = cB^T Binv (updated after each pivot, recomputed every
+        # 20): d = -pi[:n] (the shift from p0), t = pi[n]
+        if it % 20 == 0:
+            for j in range(N1):
+                s = 0.0
+                for r in range(N1):
+                    s += cB[r] * Binv[r, j]
+                pi[j] = s
         for v in range(n):
             d[v] = -pi[v]
         t = pi[n]
-        q, smin = _price(gi, gv, hs, d, t, inb, tol, bland)
+        q, smin, rcq = _price(gi, gv, hs, d, t, inb, tol, bland)
         if smin > tol:
             return FEASIBLE, lam, p0 + d, smin, it
         if q < 0 and not inb[m] and 1.0 - t < -tol:
             q = m
+            rcq = 1.0 - t
         obj = 0.0
         for r in range(N1):
             obj += cB[r] * Binv[r, n]
         if q < 0 or it == max_iter:
-            for r in range(N1):
-                if basis[r] < m:
-                    lam[basis[r]] = max(Binv[r, n], 0.0)
+            _multipliers(basis, Binv, lam)
             return (INFEASIBLE if obj < -tol else UNDECIDED), lam, p0 + d, obj, it
         # the entering column in the basis: B^-1 (G_q, 1), or B^-1 e_n for mu
         for r in range(N1):
@@ -501,6 +515,8 @@ def farkas_lp(gi, gv, h, p0, tol, max_iter):
         else:
             degenerate = 0
         _pivot(Binv, col, lv)
+        for j in range(N1):  # the multipliers after the pivot
+            pi[j] += rcq * Binv[lv, j]
         if basis[lv] <= m:
             inb[basis[lv]] = False
         basis[lv] = q
@@ -511,9 +527,7 @@ def farkas_lp(gi, gv, h, p0, tol, max_iter):
         for r in range(N1):
             obj += cB[r] * Binv[r, n]
         if obj < -tol:
-            for r in range(N1):
-                if basis[r] < m:
-                    lam[basis[r]] = max(Binv[r, n], 0.0)
+            _multipliers(basis, Binv, lam)
             return INFEASIBLE, lam, p0 + d, obj, it + 1
     return UNDECIDED, lam, p0 + d, 0.0, max_iter
 
@@ -844,6 +858,8 @@ class CompiledWindow:
         Tests without a verdict (the caller then asks HiGHS).
     certificate : CertificateCheck or None
         The verified check of the last infeasible verdict.
+    check : tuple or None
+        The same as :func:`farkas_check` returned it (for the compiled segment cut).
     """
 
     def __init__(self, lat, form, tol=1e-9, max_iter=200, rel_tol=1e-9):
@@ -856,6 +872,7 @@ class CompiledWindow:
         self.calls = 0
         self.undecided = 0
         self.certificate = None
+        self.check = None
         self._state = None
 
     def test(self, a, out, order, k, depth=2):
@@ -890,6 +907,7 @@ class CompiledWindow:
         if st != INFEASIBLE:
             self.undecided += 1
             return None
+        self.check = chk
         ok, lower, upper, margin, rel, scale, r = chk
         self.certificate = CertificateCheck(ok=bool(ok), lower=float(lower), upper=float(upper), margin=float(margin),
                                             relative=float(rel), scale=float(scale), r=r)

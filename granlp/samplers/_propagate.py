@@ -47,7 +47,7 @@ from .._kernels.window import (
 
 __all__ = ["Window", "Band", "window_record", "sigma_interval", "window_kernel", "complete_kernel", "propagate_rows",
            "certify_kernel", "last_witnessed", "repair_kernel", "REPAIR_CUT", "REPAIR_ALL", "REPAIR_NONE",
-           "REPAIR_UNDECIDED", "repair_loop", "LOOP_DONE", "LOOP_DEAD_END", "LOOP_BUDGET", "LOOP_FIELDS",
+           "REPAIR_UNDECIDED", "segment_cut", "repair_loop", "LOOP_DONE", "LOOP_DEAD_END", "LOOP_BUDGET", "LOOP_FIELDS",
            "Effort", "EFFORT_FIELDS", "CERT_EFFORT_FIELDS", "DEAD_END", "OK", "NEED_LP"]
 
 
@@ -848,7 +848,7 @@ def _recheck(chk, kk, old, new, rel_tol):
 
 
 @numba.njit(cache=True)
-def _segment(lat, tab, chk, z, i, out, rel_tol):
+def segment_cut(lat, tab, chk, z, i, out, rel_tol):
     """:meth:`granlp.samplers.exact.ExactSampler._refuted_segment` for a compiled certificate.
 
     The certificate ``chk`` (of :func:`granlp._kernels.exact_window.window_test`)
@@ -911,15 +911,16 @@ def _segment(lat, tab, chk, z, i, out, rel_tol):
 
 @numba.njit(cache=True)
 def repair_kernel(lat, win, tab, start, direction, z, k_lo, out, lp):
-    """The window repair of layer ``z`` (the layer above a dead end at ``z + 1``) in one compiled call.
+    """The window repair of layer ``z`` (a dead end at ``z + depth - 1``) in one compiled call.
 
-    The steps of :meth:`granlp.samplers.exact.ExactSampler._repair` for its first
-    band on the regular lattice: the compiled witness guesses the longest prefix
-    of layer ``z`` with a two-layer completion (:func:`last_witnessed`), the prefixes
-    of the layer from ``k_lo`` on are bisected on the window of rows ``z .. z + 2``
+    The steps of :meth:`granlp.samplers.exact.ExactSampler._repair` for one band
+    on the regular lattice: in the first band (``depth = 2``) the compiled witness
+    guesses the longest prefix of layer ``z`` with a two-layer completion
+    (:func:`last_witnessed`); the prefixes of the layer from ``k_lo`` on are
+    bisected on the window of rows ``z .. z + depth``
     (:func:`granlp._kernels.exact_window.window_test`: a refutation counts only with
     its certificate verified), and the certificate of the first refuted prefix
-    cuts the refuted draw's interval (:func:`_segment`).  Any window the compiled
+    cuts the refuted draw's interval (:func:`segment_cut`).  Any window the compiled
     LP leaves undecided stops it (:data:`REPAIR_UNDECIDED`): the Python repair then
     does the same with HiGHS behind each test.
 
@@ -933,8 +934,10 @@ def repair_kernel(lat, win, tab, start, direction, z, k_lo, out, lp):
         The layer (``z + 1`` the dead end, ``z + 1 < depth``).
     k_lo : int
         Visiting positions before ``k_lo`` are proven (never refuted).
-    lp : (float, int, float)
-        The LP's tolerance and pivot cap, the check's relative margin.
+    lp : (float, int, float, int)
+        The LP's tolerance and pivot cap, the check's relative margin, and the
+        window's layers of rows below ``z`` (2: the band just above the dead end; 3:
+        the band one layer higher).
 
     Returns
     -------
@@ -949,7 +952,7 @@ def repair_kernel(lat, win, tab, start, direction, z, k_lo, out, lp):
     """
     mask = lat.mask
     W = mask.shape[1]
-    tol, max_iter, rel_tol = lp
+    tol, max_iter, rel_tol, depth = lp
     order = np.empty(W, dtype=np.int64)
     vis = order[:layer_order(mask, z, start, direction, order)]
     end = vis.size
@@ -960,7 +963,7 @@ def repair_kernel(lat, win, tab, start, direction, z, k_lo, out, lp):
     hi = end
     loaded = -1
     chk = (False, 0.0, 0.0, 0.0, 0.0, 0.0, np.zeros(0))
-    k = last_witnessed(lat, win, start, direction, z, out) if z + 2 < mask.shape[0] else -1
+    k = last_witnessed(lat, win, start, direction, z, out) if (depth == 2 and z + 2 < mask.shape[0]) else -1
     # (the same control flow as the Python repair: a guess, then bisection)
     probe = -1
     if k >= 0 and k + 1 > lo:
@@ -974,7 +977,7 @@ def repair_kernel(lat, win, tab, start, direction, z, k_lo, out, lp):
                 probe = hi
             else:
                 break
-        st, c, _ = window_test(lat, tab, z, 2, out5, vis, probe, tol, max_iter, rel_tol)
+        st, c, _ = window_test(lat, tab, z, depth, out5, vis, probe, tol, max_iter, rel_tol)
         tests += 1
         if st == 2:  # UNDECIDED
             return REPAIR_UNDECIDED, 0, 0.0, 0.0, tests
@@ -989,7 +992,7 @@ def repair_kernel(lat, win, tab, start, direction, z, k_lo, out, lp):
             loaded = -1
         probe = -1
     kb = hi - 1
-    status, a, b = _segment(lat, tab, chk, z, vis[kb], out, rel_tol)
+    status, a, b = segment_cut(lat, tab, chk, z, vis[kb], out, rel_tol)
     return status, kb, a, b, tests
 
 
@@ -1009,7 +1012,7 @@ def repair_loop(lat, win, tab, start, direction, rng, state, out, effort, counts
     its first kind of step: draw with the one-layer window (:func:`window_kernel`,
     the same calls, so the same random stream) until a dead end, repair it by the
     compiled repair of the layer above (a draw refuted by a verified certificate,
-    its proposal interval cut), redraw from there.  It returns to the caller at the
+    its proposal interval cut, :func:`segment_cut`), redraw from there.  It returns to the caller at the
     first dead end that this does not settle (any other outcome of the repair, the
     top layer, or ``max_repairs`` repairs at one layer), which then does what the
     Python loop does; nothing is decided differently.
@@ -1066,18 +1069,34 @@ def repair_loop(lat, win, tab, start, direction, rng, state, out, effort, counts
         if first + n <= lo:
             return LOOP_DEAD_END
         st, kb, c_lo, c_hi, tests = repair_kernel(lat, win, tab, start, direction, zt, lo - first, out,
-                                                  (tol, max_iter, rel_tol))
-        if st != REPAIR_CUT:
+                                                  (tol, max_iter, rel_tol, 2))
+        if st == REPAIR_ALL and kb == 0 and first > proven and zt > 0:
+            # the first draw of the layer refuted whatever its value: the band one layer higher
+            counts[4] += tests
+            counts[5] += 1 if z + 1 < D else 0
+            first2 = first - layer_order(lat.mask, zt - 1, start, direction, order)
+            st2, kb2, lo2, hi2, tests2 = REPAIR_NONE, 0, 0.0, 0.0, 0
+            if first > max(first2, proven):
+                st2, kb2, lo2, hi2, tests2 = repair_kernel(lat, win, tab, start, direction, zt - 1,
+                                                           max(first2, proven) - first2, out,
+                                                           (tol, max_iter, rel_tol, 3))
+            counts[4] += tests2
+            if st2 != REPAIR_CUT:
+                return LOOP_DEAD_END  # (the caller's repair does both bands again, and more)
+            zt, first, st, kb, c_lo, c_hi, tests = zt - 1, first2, st2, kb2, lo2, hi2, 0
+            n = layer_order(lat.mask, zt, start, direction, order)
+        elif st != REPAIR_CUT:
             # the caller's repair takes it from this outcome
             state[5], state[6], state[7], state[8], state[9] = st, kb, c_lo, c_hi, tests
             return LOOP_DEAD_END
         counts[0] += 1
-        counts[4] += tests
-        counts[5] += 1 if z + 1 < D else 0
+        if zt == z - 1:
+            counts[4] += tests
+            counts[5] += 1 if z + 1 < D else 0
         per[z] += 1
         counts[1] += 1
         counts[2] += 1
-        counts[3] += 1  # z - zb with zb = z - 1
+        counts[3] += z - zt
         j = per[D]
         if j < rec.shape[0]:
             i = order[kb]

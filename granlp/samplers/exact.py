@@ -131,7 +131,7 @@ from .._kernels.exact_tail import transplant
 from .._kernels.exact_window import CompiledWindow
 from ._propagate import (CERT_EFFORT_FIELDS, DEAD_END, EFFORT_FIELDS, LOOP_BUDGET, LOOP_DONE, LOOP_FIELDS, NEED_LP, OK,
                          REPAIR_ALL, REPAIR_CUT, REPAIR_NONE, certify_kernel, complete_kernel, last_witnessed,
-                         repair_kernel, repair_loop, window_kernel, window_record)
+                         repair_kernel, repair_loop, segment_cut, window_kernel, window_record)
 from .base import IndependentSampler
 
 #: The window LP of one position, built fresh (:class:`granlp.lp.backends.highs.FreshWindow`).
@@ -760,7 +760,7 @@ class ExactSampler(IndependentSampler):
                 else:
                     st, kb, c_lo, c_hi, tests = repair_kernel(self._lat, self._win, self._fast.tab, start, direction,
                                                               zt, lo - first, tuple(arrays),
-                                                              (1e-9, self.fast_max_iter, 1e-9))
+                                                              (1e-9, self.fast_max_iter, 1e-9, 2))
                 eff["repair_fast"] += tests
                 eff["repair_witnesses"] += int(z + 1 < self.problem.shape[0])
                 if st == REPAIR_CUT:
@@ -864,6 +864,10 @@ class ExactSampler(IndependentSampler):
             The interval left; "all" when the whole interval is refuted; None when the
             checks do not allow a cut.
         """
+        if isinstance(win, CompiledWindow):
+            # the compiled window's certificate: the compiled cut (the one the drawing loop makes)
+            st, c_lo, c_hi = segment_cut(self._lat, win.tab, win.check, z, i, tuple(arrays), 1e-9)
+            return (c_lo, c_hi) if st == REPAIR_CUT else ("all" if st == REPAIR_ALL else None)
         lo, hi = float(arrays[5][z, i]), float(arrays[6][z, i])
         x = float(arrays[4][z, i])
         if not (lo < hi):
