@@ -80,9 +80,11 @@ def table_row(width, depth, mu, n_exact, n_faithful, seed):
 
 
 def _warm():
+    """Compile (or load from numba's cache) every kernel a row uses, dead ends and repairs included."""
     warm = gl.Problem.create(gl.slab(5, 6), 0.3)
     gl.SequentialBuilder(warm).run(1, seed=0)
     ExactSampler(warm).run(1, seed=0)
+    ExactSampler(gl.Problem.create(gl.slab(15, 30, lid=100.0), 0.2)).run(3, seed=21)  # meets repaired dead ends
 
 
 def _baseline_rows(path, args, name, mu):

@@ -586,10 +586,15 @@ def tables(form):
     """
     A = form.A.tocsr()
     D = form.problem.shape[0]
-    own_t = np.transpose(form.own, (0, 2, 1))
+    # one pseudo-inverse when every bead has the same table (the regular lattice)
+    own = np.asarray(form.own, dtype=float)
+    if own.shape[0] and np.array_equal(own, np.broadcast_to(own[0], own.shape)):
+        pinv = np.broadcast_to(np.linalg.pinv(own[0].T), (own.shape[0], 3, 4))
+    else:
+        pinv = np.linalg.pinv(np.transpose(own, (0, 2, 1)))
     return Tables(np.ascontiguousarray(form.bead_index, dtype=np.int64), form.bead_z.astype(np.int64),
                   form.bead_i.astype(np.int64), np.searchsorted(form.bead_z, np.arange(D + 1)).astype(np.int64),
-                  np.ascontiguousarray(np.linalg.pinv(own_t)), np.ascontiguousarray(form.inc, dtype=float),
+                  np.ascontiguousarray(pinv), np.ascontiguousarray(form.inc, dtype=float),
                   np.ascontiguousarray(form.slopes, dtype=float),
                   np.ascontiguousarray(form.layer_load[form.bead_z], dtype=float), A.indptr.astype(np.int64),
                   A.indices.astype(np.int64), A.data.astype(float), form.row_lo.astype(float),
