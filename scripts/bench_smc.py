@@ -94,12 +94,13 @@ def filter_row(lat, n, passes, twist, seed):
     L = np.array(L)
     acc, tau, top = pimh_figures(L)
     var = float(np.var(L[np.isfinite(L)], ddof=1)) if np.isfinite(L).sum() > 1 else math.nan
+    acc_ln = math.erfc(math.sqrt(var) / 2.0) if var == var else math.nan  # 2 Phi(-sigma / sqrt 2)
     fin = L[np.isfinite(L)]
     log_mean_z = float(fin.max() + np.log(np.exp(fin - fin.max()).mean())) if fin.size else -math.inf
     return {"n": n, "twist": twist, "mean": float(np.mean(L)), "var": var, "log_mean_z": log_mean_z,
             "nvar_d": n * var / D,
             "log_w_sd": float(np.mean(sds)), "dead": float(np.mean(dead)), "cpu_pass": cpu,
-            "ns_bead": 1e9 * cpu / (n * D * W), "acceptance": acc, "tau": tau, "top": top, "cpu_per_ess": tau * cpu}
+            "ns_bead": 1e9 * cpu / (n * D * W), "acceptance": acc, "acc_lognormal": acc_ln, "tau": tau, "top": top, "cpu_per_ess": tau * cpu}
 
 
 def decompose(lat, n, seed, every=20):
@@ -199,6 +200,19 @@ def _fit(rows, twist, depth):
               f"{3 * last['cpu_pass'] * n1 / last['n']:.3g} CPU s per effective sample (extrapolated)", flush=True)
 
 
+def _compare(rows, hr):
+    """Print the best filter row against hit-and-run, only from rows whose PIMH figure is not capped."""
+    ok = [r for r in rows if r["top"] <= 0.5]
+    if not ok:
+        print("    no filter row has an uncapped PIMH figure (one filter dominates every row): the filter's cost "
+              "per effective sample is unknown, and above the capped figures", flush=True)
+        return
+    best = min(ok, key=lambda r: r["cpu_per_ess"])
+    print(f"    best uncapped filter row (N {best['n']}, twist {best['twist']:g}) / hit-and-run, CPU s per effective "
+          f"sample: {best['cpu_per_ess'] / hr['cpu_per_ess_bins']:.3g} (against the P(f) bins), "
+          f"{best['cpu_per_ess'] / hr['cpu_per_ess_charges']:.3g} (against the charges)", flush=True)
+
+
 def _size(size, args):
     W, D = (int(x) for x in size.lower().split("x"))
     pr = Problem.create(slab(W, D), args.mu)
@@ -212,7 +226,7 @@ def _size(size, args):
             print(f"    N {n:>6d} twist {twist:4.2f}: log Z-hat {r['mean']:10.2f} var {r['var']:8.3g} "
                   f"(N var / depth {r['nvar_d']:8.3g}), sd log w per layer {r['log_w_sd']:.2f}, dead "
                   f"{r['dead']:.4f}, {r['cpu_pass']:8.3g} CPU s per pass ({r['ns_bead']:.0f} ns per particle-bead); "
-                  f"PIMH acceptance {r['acceptance']:.3f}, passes per ESS {'>=' if r['top'] > 0.5 else ''}"
+                  f"PIMH acceptance {r['acceptance']:.3f} (lognormal Z-hat of this var: {r['acc_lognormal']:.2g}), passes per ESS {'>=' if r['top'] > 0.5 else ''}"
                   f"{r['tau']:.3g}, CPU s per ESS {'>=' if r['top'] > 0.5 else ''}{r['cpu_per_ess']:.3g}", flush=True)
         _fit(rows, twist, D)
     if args.decompose:
@@ -228,9 +242,7 @@ def _size(size, args):
               f"{'ok' if r['checker_ok'] else 'FAILED'}", flush=True)
     hr = _hit_and_run(pr, args) if args.hr_budget > 0 else None
     if hr is not None:
-        best = min(r["cpu_per_ess"] for r in rows)
-        print(f"    best filter row / hit-and-run, CPU s per effective sample: {best / hr['cpu_per_ess_bins']:.3g} "
-              f"(against the P(f) bins), {best / hr['cpu_per_ess_charges']:.3g} (against the charges)", flush=True)
+        _compare(rows, hr)
     return rows
 
 

@@ -130,11 +130,12 @@ def test_same_seed_same_pass_and_refusals():
 
 @pytest.mark.slow
 def test_same_marginals_as_hit_and_run_at_15x20():
-    # PIMH with 800 particles (acceptance about 0.5 here) against the hit-and-run
-    # sampler, both thinned to nearly independent draws; two-sample KS
+    # PIMH with 3000 particles (var log Z-hat about 1 here: acceptance about 0.5, but
+    # stretches of rejections) against the hit-and-run sampler, both thinned to nearly
+    # independent draws; two-sample KS
     pr = Problem.create(slab(15, 20), 0.4)
     lat = K.lattice(pr, compact=True)
-    P = np.concatenate([S.pimh(lat, 800, 200, np.random.default_rng(k))[0][::4] for k in range(4)])
+    P = np.concatenate([S.pimh(lat, 3000, 300, np.random.default_rng(k), twist=0.5)[0][::6] for k in range(4)])
     f = [np.empty(P.shape) for _ in range(4)]
     for j, x in enumerate(P):
         S.replay_forces(lat, x, *(a[j] for a in f))
