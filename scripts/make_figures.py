@@ -5,6 +5,7 @@
     python scripts/make_figures.py --paper --fig 4 7  # the paper's ensemble sizes
     python scripts/make_figures.py --paper --fig 4 7 --sampler exact --checkpoint-dir ckpt   # under the exact measure
     python scripts/make_figures.py --measures sequential exact --fig   # Figs. 4 and 7, both measures side by side
+    python scripts/make_figures.py --paper --measures sequential exact --mu 0.4 0.6 --fig --checkpoint-dir ckpt
     python scripts/make_figures.py --out figures/
 
 With ``--sampler NAME`` every figure's networks come from that independent-draw
@@ -59,6 +60,9 @@ def main():
                     help="sampler of every figure's networks: sequential (default), exact, lp-vertex or qmodel")
     ap.add_argument("--measures", nargs="+", default=None, metavar="SAMPLER",
                     help="also draw Figs. 4 and 7 for these samplers side by side (measures_SIZE.png)")
+    ap.add_argument("--mu", type=float, nargs="+", default=None,
+                    help="with --measures: only these friction coefficients of Fig. 4 (0.2, 0.4, 0.6); "
+                         "the file is then measures_SIZE_muA_B")
     ap.add_argument("--out", default="figures", help="output folder (default figures/)")
     ap.add_argument("--seed", type=int, default=None, help="seed (default: each figure's own fixed seed)")
     ap.add_argument("--workers", type=int, default=1, help="processes per ensemble (default 1; the result does not depend on it)")
@@ -78,8 +82,11 @@ def main():
     kw = {} if args.seed is None else {"seed": args.seed}
     suffix = "" if args.sampler == "sequential" else f"_{args.sampler}"
     jobs = [(f"fig {n}", f"fig{n:02d}_{args.size}{suffix}", FIGURES[n], kw) for n in args.fig]
+    if args.mu is not None and not args.measures:
+        ap.error("--mu needs --measures")
     if args.measures:
-        jobs.append(("measures", f"measures_{args.size}", measures, dict(kw, samplers=tuple(args.measures))))
+        name = f"measures_{args.size}" + ("" if args.mu is None else "_mu" + "_".join(f"{m:g}" for m in args.mu))
+        jobs.append(("measures", name, measures, dict(kw, samplers=tuple(args.measures), mus=args.mu)))
     for what, name, make, extra in jobs:
         t0, c0 = time.perf_counter(), time.process_time()
         fig, data = make(size=args.size, **extra)

@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from granlp.figures import FIGURES
@@ -52,6 +53,13 @@ def test_measures_figure_and_sampler_option(monkeypatch):
             assert sorted(per) == ["exact", "sequential"]
             for name, d in per.items():
                 assert d["networks"] == 12 and 0.05 < d["sigma_f"] < 1.5, (mu, name, d)
+        # a subset of the friction coefficients: the same ensembles (same streams)
+        paper._fig4_cached.cache_clear()
+        _, sub = paper.measures("quick", seed=99, samplers=("sequential",), mus=(0.4,))
+        assert list(sub) == [0.4]
+        np.testing.assert_equal(sub[0.4]["sequential"], data[0.4]["sequential"])  # (nan equals nan here)
+        with pytest.raises(gl.InvalidParameterError, match="friction coefficients"):
+            paper.measures("quick", seed=99, samplers=("sequential",), mus=(0.3,))
         # the figures' sampler: exact draws give the Fig. 4 numbers of the exact runs
         paper.set_run_options(sampler="exact")
         _, fig4 = paper.fig4("quick", seed=99)

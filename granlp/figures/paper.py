@@ -188,16 +188,20 @@ _FIG4 = {
 }
 
 
-def _fig4_runs(size, seed, sampler=None):
+def _fig4_runs(size, seed, sampler=None, mus=None):
     """``mu -> (P(f), <beta>(f), sigma_f(z))`` of the Fig. 4 / Fig. 7 ensembles of
-    ``sampler`` (a name; default the figures' sampler), computed once per process."""
-    return _fig4_cached(size, seed, sampler or RUN_OPTIONS["sampler"])
+    ``sampler`` (a name; default the figures' sampler), computed once per process;
+    ``mus``: only these friction coefficients (each with its own stream, as in the
+    whole figure)."""
+    return _fig4_cached(size, seed, sampler or RUN_OPTIONS["sampler"], None if mus is None else tuple(mus))
 
 
 @functools.lru_cache(maxsize=8)
-def _fig4_cached(size, seed, name):
+def _fig4_cached(size, seed, name, mus=None):
     out = {}
     for k, (mu, (w, d, n)) in enumerate(_FIG4[size].items()):
+        if mus is not None and mu not in mus:
+            continue
         obs = (ChargeDistribution(), CollectionProfile(), ChargeFluctuations())
         pb = Problem.create(slab(w, d), mu)
         out[mu] = ensemble(pb, n, _stream(seed, k), obs, sampler=get_sampler(name)(pb), label=f"fig4_{size}_mu{mu}")
@@ -269,7 +273,7 @@ def fig7(size="quick", seed=4):
 
 
 @_paper_figure
-def measures(size="quick", seed=4, samplers=("sequential", "exact")):
+def measures(size="quick", seed=4, samplers=("sequential", "exact"), mus=None):
     """Figs. 4 and 7 under several measures: for each mu of Fig. 4 (one row each),
     ``P(f)`` on a log scale, ``sigma_f(z)`` and ``<beta>(f)`` of every sampler on
     the same Axes, from the Fig. 4 / Fig. 7 ensembles (same pilings, sizes and
@@ -280,6 +284,9 @@ def measures(size="quick", seed=4, samplers=("sequential", "exact")):
     %(figure_parameters)s
     samplers : sequence of str
         Names of independent-draw samplers (:func:`granlp.samplers.get_sampler`).
+    mus : sequence of float, optional
+        Only these friction coefficients of Fig. 4 (default all: 0.2, 0.4, 0.6);
+        each ensemble is the one of the whole figure (same piling, size and stream).
 
     %(figure_returns)s
         mu -> sampler -> apparent tail exponent ``alpha`` with its error, ``c`` and
@@ -289,8 +296,14 @@ def measures(size="quick", seed=4, samplers=("sequential", "exact")):
     """
     import matplotlib.pyplot as plt
 
-    runs = {name: _fig4_runs(size, seed, name) for name in samplers}
-    mus = list(_FIG4[size])
+    if mus is not None:
+        bad = [m for m in mus if m not in _FIG4[size]]
+        if bad or not len(mus):
+            raise InvalidParameterError(f"mus must be among Fig. 4's friction coefficients {list(_FIG4[size])}, "
+                                        f"got {list(mus)}")
+        mus = [m for m in _FIG4[size] if m in mus]
+    runs = {name: _fig4_runs(size, seed, name, mus) for name in samplers}
+    mus = list(_FIG4[size]) if mus is None else mus
     fig, axes = plt.subplots(len(mus), 3, figsize=(15, 4.2 * len(mus)), constrained_layout=True, squeeze=False)
     data = {}
     for row, mu in zip(axes, mus):
