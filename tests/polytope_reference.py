@@ -10,8 +10,8 @@ from scipy import optimize
 from granlp.samplers.uniform import halfspaces
 
 
-def rejection_samples(problem, n, seed):
-    """``n`` exact uniform points of the ``p`` polytope of ``problem``, shape (n, beads)."""
+def bounding_box(problem):
+    """The polytope ``A p <= b`` of ``problem`` and its bounding box ``lo, hi`` (one LP per bound)."""
     A, b = halfspaces(problem)
     N = A.shape[1]
     lo, hi = np.empty(N), np.empty(N)
@@ -20,6 +20,13 @@ def rejection_samples(problem, n, seed):
         c[k] = 1.0
         lo[k] = optimize.linprog(c, A_ub=A, b_ub=b, bounds=(None, None)).fun
         hi[k] = -optimize.linprog(-c, A_ub=A, b_ub=b, bounds=(None, None)).fun
+    return A, b, lo, hi
+
+
+def rejection_samples(problem, n, seed):
+    """``n`` exact uniform points of the ``p`` polytope of ``problem``, shape (n, beads)."""
+    A, b, lo, hi = bounding_box(problem)
+    N = A.shape[1]
     rng = np.random.default_rng(seed)
     out = []
     while sum(len(o) for o in out) < n:

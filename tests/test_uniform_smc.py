@@ -18,15 +18,15 @@ import warnings
 
 import numpy as np
 import pytest
-from scipy import optimize, stats
+from scipy import stats
 
 from granlp import Problem, check, slab
 from granlp import _kernels as K
 from granlp.samplers import _smc as S
-from granlp.samplers.uniform import ConvergenceWarning, UniformSampler, halfspaces
+from granlp.samplers.uniform import ConvergenceWarning, UniformSampler
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from polytope_reference import rejection_samples  # noqa: E402
+from polytope_reference import bounding_box, rejection_samples  # noqa: E402
 
 ALPHA = 1e-3
 
@@ -90,16 +90,9 @@ def test_a_weight_without_one_interval_is_rejected(slab_3x4):
 
 def test_z_hat_is_unbiased_for_the_volume():
     pr = Problem.create(slab(2, 3), 0.4)
-    A, b = halfspaces(pr)
-    N = A.shape[1]
-    lo, hi = np.empty(N), np.empty(N)
-    for k in range(N):
-        c = np.zeros(N)
-        c[k] = 1.0
-        lo[k] = optimize.linprog(c, A_ub=A, b_ub=b, bounds=(None, None)).fun
-        hi[k] = -optimize.linprog(-c, A_ub=A, b_ub=b, bounds=(None, None)).fun
+    A, b, lo, hi = bounding_box(pr)
     rng = np.random.default_rng(4)
-    x = lo + (hi - lo) * rng.random((400000, N))
+    x = lo + (hi - lo) * rng.random((400000, A.shape[1]))
     inside = np.all(x @ A.T <= b, axis=1)
     box = np.prod(hi - lo)
     vol, vol_se = box * inside.mean(), box * inside.std() / np.sqrt(inside.size)
