@@ -715,6 +715,11 @@ class ExactSampler(IndependentSampler):
         net = res.network
         return True, float(np.asarray(net.s1)[0][zt, bead] - np.asarray(net.s2)[0][zt, bead])
 
+    def _rejection_budget(self, eff):
+        """Abandon the attempt (:class:`_Restart`) once its rejections exceed ``max_fallbacks``."""
+        if eff["rejections"] - self._rejections_at > self.max_fallbacks:
+            raise _Restart("rejection budget exhausted")
+
     def _whole_budget(self, eff):
         """Abandon the attempt (:class:`_Restart`) once it has needed more than ``max_whole_lps`` whole-network LPs."""
         if eff["lp_whole"] + eff["lp_undecided"] > self._whole_lps_at + self.max_whole_lps:
@@ -753,8 +758,7 @@ class ExactSampler(IndependentSampler):
             fast = self._use_fast() and zt == z - 1
             if fast:
                 # the whole band in one compiled call; HiGHS behind each test when it is undecided
-                if self._fast is None:
-                    self._fast = CompiledWindow(self._lat, self._form, max_iter=self.fast_max_iter)
+                self._compiled_window()
                 if known is not None:  # the compiled loop's own outcome at this dead end
                     st, kb, c_lo, c_hi, tests = known
                 else:
@@ -836,8 +840,7 @@ class ExactSampler(IndependentSampler):
         None (the LP undecided, or its certificate not verified): HiGHS decides
         (``repair_fast_undecided``).  Nothing is carried from one test to the next.
         """
-        if self._fast is None:
-            self._fast = CompiledWindow(self._lat, self._form, max_iter=self.fast_max_iter)
+        self._compiled_window()
         vis = self._fast_orders.get(z)
         if vis is None:
             vis = self._fast_orders[z] = np.asarray(order, dtype=np.int64)
@@ -999,8 +1002,7 @@ class ExactSampler(IndependentSampler):
                 eff["repairs"] += 1
                 eff["rejections"] += 1
                 eff["discarded_layers"] += z - zb
-                if eff["rejections"] - self._rejections_at > self.max_fallbacks:
-                    raise _Restart("rejection budget exhausted")
+                self._rejection_budget(eff)
                 rejected.append((b, zb, orders[zb][kb], arrays[4][zb, orders[zb][kb]]))
                 repaired.append((*rejected[-1], lo, hi))
                 z, rk, ovr = zb, kb, (lo, hi)
@@ -1034,8 +1036,7 @@ class ExactSampler(IndependentSampler):
                 shrink = None
             eff["rejections"] += 1
             eff["discarded_layers"] += z - zb
-            if eff["rejections"] - self._rejections_at > self.max_fallbacks:
-                raise _Restart("rejection budget exhausted")
+            self._rejection_budget(eff)
             shrink = (b, lo, hi, width0)
             rejected.append((b, zb, i, x))
             if b != proven:
@@ -1046,6 +1047,12 @@ class ExactSampler(IndependentSampler):
         self.last_rejections = rejected
         self.last_repairs = repaired
 
+    def _compiled_window(self):
+        """The compiled repair window of the sampler's lattice, built at its first use."""
+        if self._fast is None:
+            self._fast = CompiledWindow(self._lat, self._form, max_iter=self.fast_max_iter)
+        return self._fast
+
     def _use_fast(self):
         """Whether the repair's windows go to the compiled LP first (regular lattice, width up to ``fast_width``)."""
         return not self._general and self.problem.shape[1] <= self.fast_width
@@ -1054,8 +1061,7 @@ class ExactSampler(IndependentSampler):
         """The state of the compiled drawing loop of a network (regular lattice), or None."""
         if not self._use_fast() or self.window != 1:
             return None
-        if self._fast is None:
-            self._fast = CompiledWindow(self._lat, self._form, max_iter=self.fast_max_iter)
+        self._compiled_window()
         rec = np.empty((min(self.max_fallbacks + 1, 100000), 6))
         return {"rec": rec, "per": per, "seen": 0, "counts": np.zeros(len(LOOP_FIELDS), dtype=np.int64)}
 
@@ -1276,8 +1282,9 @@ class ExactRejection:
         again from its first layer, the random stream going on (``effort["restarts"]``;
         after ``max_restarts``, :class:`~granlp.BuilderStalledError`).  The budgets
         are counts, so a network still depends on its seed alone.  Such a history has
-        reached a sliver of the polytope thinner than the solvers' tolerance (seen
-        about once in 5000 networks of 15 x 1000 at mu = 0.4); drawing it again
+        reached a sliver of the polytope thinner than the solvers' tolerance (2 of the
+        first 1984 networks of 15 x 2000 at mu = 0.2, none of 10,000 of 15 x 1000 at
+        mu = 0.4; docs/exact.md); drawing it again
         conditions the measure on not reaching one, a change of at most the
         restart rate in total variation, which the effort record counts.
         """
