@@ -294,7 +294,7 @@ def rhat_noise_floor(n_chains, n_quantities, rhat_max=RHAT_MAX, confidence=0.95)
     Returns
     -------
     float
-        Effective draws over all chains (e.g. about 890 for 4 chains, 12 quantities,
+        Effective draws over all chains (e.g. about 880 for 4 chains, 12 quantities,
         1.01 and 95 %: with 400 independent draws such a run fails in about 3 runs
         out of 4).
     """

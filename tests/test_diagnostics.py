@@ -89,7 +89,7 @@ def test_rhat_noise_floor_matches_independent_draws():
     """The floor is where independent draws pass the R-hat test with the stated probability.
 
     120 runs of 4 chains of independent normal draws, 12 quantities each: at the
-    floor's ESS (about 890) the pass rate should be near 95 %; at 400 draws, far
+    floor's ESS (about 880) the pass rate should be near 95 %; at 400 draws, far
     below (the leading-order formula gives 29 %).  Tolerances: binomial errors of 120
     runs (about 2 % at 95 %, 4 % at 30 %) plus the formula's leading-order error.
     """
