@@ -39,3 +39,35 @@ def test_too_many_restarts_raise_with_the_reason(problem):
     with pytest.raises(gl.BuilderStalledError, match=r"rejection budget exhausted \(2 restarts\)"):
         for k in range(20):  # some of these networks meet a dead end
             s.draw(np.random.SeedSequence(k))
+
+
+class _Attempts(ExactSampler):
+    """Records the kernel-counted draws already in the effort record at the start of each attempt."""
+
+    def _build_exact(self, rng, start, direction, arrays, eff, t0=0):
+        self.draws_before.append(eff.get("draws", 0))
+        return super()._build_exact(rng, start, direction, arrays, eff, t0)
+
+
+def test_the_effort_of_abandoned_attempts_is_counted(problem):
+    # the kernel-counted fields (draws, sweeps, ...) add up over the attempts of a
+    # network like the Python-counted ones: after a restart the record holds the
+    # abandoned attempts' draws plus the final attempt's (every bead drawn at least once)
+    s = _Attempts(problem, max_fallbacks=1)
+    s.max_restarts = 30
+    D, W = problem.shape
+    seen = 0
+    for k in range(12):
+        s.draws_before = []
+        net = s.draw(np.random.SeedSequence([5, k]))
+        eff = net.effort
+        assert len(s.draws_before) == eff["restarts"] + 1
+        assert s.draws_before[0] == 0
+        if eff["restarts"]:
+            seen += 1
+            # each abandoned attempt drew at least the two draws it rejected
+            assert np.all(np.diff(s.draws_before) >= 2)
+            assert eff["draws"] >= s.draws_before[-1] + D * W
+        else:
+            assert eff["draws"] >= D * W
+    assert seen > 0, "no network restarted: the test does not exercise restarts"

@@ -977,73 +977,79 @@ class ExactSampler(IndependentSampler):
         loop = self._repair_loop_start(arrays, per)
         z, rk = self._position(cum, proven) if t0 else (0, 0)
         ovr = (-math.inf, math.inf)
-        while True:
-            if loop is not None:
-                # the compiled loop while its repairs settle every dead end (the same draws and decisions)
-                z, status = self._repair_loop(loop, z, rk, ovr, proven, start, direction, rng, arrays, keff, eff,
-                                              rejected, repaired)
-            else:
-                z, status = self._kernel(z, D, start, direction, rng, arrays, keff, resume_k=rk, ovr=ovr)
-            if status != DEAD_END:
-                break
-            eff["dead_ends"] += 1
-            if orders is None:
-                orders, cum = self._orders(start, direction)
-            here = int(per[z])
-            known = loop.pop("known", None) if loop is not None else None
-            rep = (self._repair(z, proven, orders, cum, start, direction, arrays, eff, known)
-                   if 0 < z and here < self.max_repairs else None)
-            if rep is not None:
-                # a draw refuted by a window's verified certificate, and the segment of its
-                # interval the certificate refutes removed: redraw it from the rest
-                b, lo, hi = rep
-                per[z] = here + 1
-                zb, kb = self._position(cum, b)
-                eff["repairs"] += 1
+        try:
+            while True:
+                if loop is not None:
+                    # the compiled loop while its repairs settle every dead end (the same draws and decisions)
+                    z, status = self._repair_loop(loop, z, rk, ovr, proven, start, direction, rng, arrays, keff, eff,
+                                                  rejected, repaired)
+                else:
+                    z, status = self._kernel(z, D, start, direction, rng, arrays, keff, resume_k=rk, ovr=ovr)
+                if status != DEAD_END:
+                    break
+                eff["dead_ends"] += 1
+                if orders is None:
+                    orders, cum = self._orders(start, direction)
+                here = int(per[z])
+                known = loop.pop("known", None) if loop is not None else None
+                rep = (self._repair(z, proven, orders, cum, start, direction, arrays, eff, known)
+                       if 0 < z and here < self.max_repairs else None)
+                if rep is not None:
+                    # a draw refuted by a window's verified certificate, and the segment of its
+                    # interval the certificate refutes removed: redraw it from the rest
+                    b, lo, hi = rep
+                    per[z] = here + 1
+                    zb, kb = self._position(cum, b)
+                    eff["repairs"] += 1
+                    eff["rejections"] += 1
+                    eff["discarded_layers"] += z - zb
+                    self._rejection_budget(eff)
+                    rejected.append((b, zb, orders[zb][kb], arrays[4][zb, orders[zb][kb]]))
+                    repaired.append((*rejected[-1], lo, hi))
+                    z, rk, ovr = zb, kb, (lo, hi)
+                    continue
+                if z > 0:
+                    eff["repair_handovers"] += 1
+                b, w = self._first_outside(proven, int(cum[z]), w_proven, orders, cum, start, direction, aux,
+                                           arrays, eff)
+                while True:
+                    zb, kb = self._position(cum, b)
+                    i = orders[zb][kb]
+                    x = arrays[4][zb, i]
+                    # the interval the proposal was drawn from (the window's, intersected
+                    # with the earlier shrinks of this draw)
+                    lo, hi = arrays[5][zb, i], arrays[6][zb, i]
+                    width0 = shrink[3] if shrink is not None and shrink[0] == b else hi - lo
+                    if x > w:
+                        hi = x
+                    else:
+                        lo = x
+                    if hi - lo > 1e-9 * width0 or not history:
+                        break  # (also when the witness value lies outside the window's interval)
+                    # the interval of draw b has shrunk to a point within round-off around
+                    # the witness value: prefix b has a completion only within the solvers'
+                    # tolerance (an LP witness on the edge of the feasible set).  It is
+                    # treated as having none, and the first draw outside its interval is
+                    # located again before it
+                    eff["lp_undecided"] += 1
+                    proven, w_proven = history.pop()
+                    b, w = self._first_outside(proven, b, w_proven, orders, cum, start, direction, aux, arrays, eff)
+                    shrink = None
                 eff["rejections"] += 1
                 eff["discarded_layers"] += z - zb
                 self._rejection_budget(eff)
-                rejected.append((b, zb, orders[zb][kb], arrays[4][zb, orders[zb][kb]]))
-                repaired.append((*rejected[-1], lo, hi))
+                shrink = (b, lo, hi, width0)
+                rejected.append((b, zb, i, x))
+                if b != proven:
+                    history.append((proven, w_proven))
+                proven, w_proven = b, w
                 z, rk, ovr = zb, kb, (lo, hi)
-                continue
-            if z > 0:
-                eff["repair_handovers"] += 1
-            b, w = self._first_outside(proven, int(cum[z]), w_proven, orders, cum, start, direction, aux,
-                                       arrays, eff)
-            while True:
-                zb, kb = self._position(cum, b)
-                i = orders[zb][kb]
-                x = arrays[4][zb, i]
-                # the interval the proposal was drawn from (the window's, intersected
-                # with the earlier shrinks of this draw)
-                lo, hi = arrays[5][zb, i], arrays[6][zb, i]
-                width0 = shrink[3] if shrink is not None and shrink[0] == b else hi - lo
-                if x > w:
-                    hi = x
-                else:
-                    lo = x
-                if hi - lo > 1e-9 * width0 or not history:
-                    break  # (also when the witness value lies outside the window's interval)
-                # the interval of draw b has shrunk to a point within round-off around
-                # the witness value: prefix b has a completion only within the solvers'
-                # tolerance (an LP witness on the edge of the feasible set).  It is
-                # treated as having none, and the first draw outside its interval is
-                # located again before it
-                eff["lp_undecided"] += 1
-                proven, w_proven = history.pop()
-                b, w = self._first_outside(proven, b, w_proven, orders, cum, start, direction, aux, arrays, eff)
-                shrink = None
-            eff["rejections"] += 1
-            eff["discarded_layers"] += z - zb
-            self._rejection_budget(eff)
-            shrink = (b, lo, hi, width0)
-            rejected.append((b, zb, i, x))
-            if b != proven:
-                history.append((proven, w_proven))
-            proven, w_proven = b, w
-            z, rk, ovr = zb, kb, (lo, hi)
-        eff.update({k: int(v) for k, v in zip(EFFORT_FIELDS, keff) if k != "dead_ends"})
+        finally:
+            # the kernel's counts of this attempt added to those of earlier attempts (also
+            # when it is abandoned: its draws were made)
+            for k, v in zip(EFFORT_FIELDS, keff):
+                if k != "dead_ends":
+                    eff[k] = eff.get(k, 0) + int(v)
         self.last_rejections = rejected
         self.last_repairs = repaired
 
