@@ -265,6 +265,9 @@ class ExactSampler(IndependentSampler):
         # max_whole_lps whole-network LPs (a history that reached a sliver of the polytope
         # thinner than the solvers' tolerance); BuilderStalledError after max_restarts
         self.max_whole_lps = 20
+        # a whole-network membership LP that Clarabel does not settle goes to HiGHS only when
+        # at most this many beads are free (HiGHS took over 5 minutes on 15 x 1500 free layers)
+        self.whole_highs_beads = 3000
         self.max_restarts = 3
         self._whole_lps_at = self._rejections_at = 0  # the counts when the current attempt began
         self.last_rejections = []
@@ -637,10 +640,10 @@ class ExactSampler(IndependentSampler):
         6-layer window's point with every free contact law tightened by ``1e-7``,
         recomputed exactly (:meth:`_window_witness`, proves ``ok``), then one whose
         first layers use the exact two-layer window (proves ``ok``); the whole
-        remaining network by :class:`~granlp.lp.LinearProgram` with Clarabel (its
-        answer verified: a network through the shared checker, or a Farkas
-        certificate; HiGHS when Clarabel's does not verify, and a test neither
-        answer settles counts as ``False``, ``lp_undecided``).
+        remaining network (:meth:`_whole_member`: Clarabel, its point checked or
+        recomputed exactly, or its Farkas certificate verified; HiGHS on small
+        remainders when Clarabel does not settle it; a test no answer settles counts
+        as ``False``, ``lp_undecided``).
         """
         D = self.problem.shape[0]
         eff["membership_tests"] += 1
@@ -675,45 +678,93 @@ class ExactSampler(IndependentSampler):
             if done is not None:
                 eff["witnesses"] += 1
                 return True, float(done[4][zt, bead])
-        from ..lp.program import LinearProgram
-
         t0 = time.perf_counter()
         fixed = np.zeros(self.problem.shape, dtype=bool)
         fixed[:zt] = True
         fixed[zt, orders[zt][:kt]] = True
-        # an interior point is witness enough (checked, not purified into a vertex);
-        # when Clarabel's answer does not verify (a Farkas certificate short of the
-        # check's margin under a heavy lid), HiGHS decides, verified the same way
+        ok, w = self._whole_member(fixed, zt, bead, arrays, eff)
+        eff["lp_seconds"] += time.perf_counter() - t0
+        self._whole_budget(eff)
+        return ok, w
+
+    def _whole_member(self, fixed, zt, bead, arrays, eff):
+        """The membership test on the whole remaining network (the beads not in ``fixed`` free).
+
+        Clarabel first (an interior point is witness enough): its point passes the
+        shared checker, or its ``p`` below the prefix recomputed exactly by the
+        beads' own equations (:func:`granlp._kernels.exact_tail.transplant`, a ``p``
+        outside its interval by round-off put ``1e-6`` of the interval inside it)
+        and checked again, proves ``ok``; its verified Farkas certificate proves the
+        contrary.  What Clarabel does not settle goes to HiGHS when at most
+        ``whole_highs_beads`` beads are free (verified the same way); a test that no
+        answer settles counts as ``False`` (``lp_undecided``): the prefix lies on the
+        edge of the feasible set within the solvers' tolerance, and the draw it
+        rejects loses at most that tolerance of its interval.
+
+        Returns
+        -------
+        ok : bool
+        w : float
+            The ``p`` of bead ``(zt, bead)`` in the completion when ``ok``, else NaN.
+        """
+        from ..lp.program import LinearProgram
+
+        lp = LinearProgram(self._form, backend="clarabel", purify=False)
+        lp.fix_beads(fixed, arrays[:4])
+        eff["lp_calls"] += 1
         try:
-            lp = LinearProgram(self._form, backend="clarabel", purify=False)
-            lp.fix_beads(fixed, arrays[:4])
-            res = lp.feasible()
+            res = lp.feasible(check=False)
         except SolverError:
-            eff["lp_calls"] += 1
+            res = None  # (an infeasibility claim whose certificate does not verify)
+        if res is not None and res.status == "infeasible":
+            eff["lp_whole"] += 1
+            return False, math.nan
+        if res is not None and res.status == "optimal":
+            net = self._lp_witness(lp.formulation.to_arrays(res.x), zt, fixed[zt])
+            if net is not None:
+                eff["lp_whole"] += 1
+                eff["lp_witnesses"] += 1
+                return True, float(net[4][zt, bead])
+        if int((~fixed & self.problem.geometry.mask).sum()) <= self.whole_highs_beads:
             lp = LinearProgram(self._form, backend="highs")
             lp.fix_beads(fixed, arrays[:4])
+            eff["lp_calls"] += 1
             try:
                 res = lp.feasible()
             except SolverError:
-                # neither answer verifies: the prefix lies on the edge of the feasible
-                # set within the solvers' tolerance (about 1e-9 relative); it is treated
-                # as having no completion, i.e. the draw is rejected, which shrinks its
-                # interval by at most that tolerance
-                eff["lp_undecided"] += 1
-                eff["lp_seconds"] += time.perf_counter() - t0
-                self._whole_budget(eff)
-                return False, math.nan
-        eff["lp_calls"] += 1
-        eff["lp_whole"] += 1
-        eff["lp_seconds"] += time.perf_counter() - t0
-        self._whole_budget(eff)
-        if res.status == "infeasible":
-            return False, math.nan
-        if res.status != "optimal":
-            raise SolverError(f"whole-network LP for a membership test returned {res.status}")
-        eff["lp_witnesses"] += 1
-        net = res.network
-        return True, float(np.asarray(net.s1)[0][zt, bead] - np.asarray(net.s2)[0][zt, bead])
+                res = None
+            if res is not None and res.status in ("optimal", "infeasible"):
+                eff["lp_whole"] += 1
+                if res.status == "infeasible":
+                    return False, math.nan
+                eff["lp_witnesses"] += 1
+                net = res.network
+                return True, float(np.asarray(net.s1)[0][zt, bead] - np.asarray(net.s2)[0][zt, bead])
+            if res is not None:
+                raise SolverError(f"whole-network LP for a membership test returned {res.status}")
+        eff["lp_undecided"] += 1
+        return False, math.nan
+
+    def _lp_witness(self, forces, zt, keep):
+        """A completion from an LP point's forces ``(q1, q2, s1, s2)``, verified; or None.
+
+        The point as it is when it passes the shared checker; else its ``p`` of
+        layers ``zt ..`` (the beads of layer ``zt`` with ``keep`` excepted) recomputed
+        exactly (:func:`~granlp._kernels.exact_tail.transplant`) and checked again.
+        """
+        from ..check import check as run_check
+        from ..network import Networks
+
+        work = [np.array(a, dtype=float) for a in forces]
+        work.append(work[2] - work[3])
+        for attempt in range(2):
+            if attempt:
+                zf, _ = transplant(self._lat, *work, work[4], zt, self.problem.shape[0], keep, 0.0, 1e-6)
+                if zf < self.problem.shape[0]:
+                    return None
+            if run_check(Networks(self.problem, *work[:4], sampler="exact")).ok:
+                return work
+        return None
 
     def _rejection_budget(self, eff):
         """Abandon the attempt (:class:`_Restart`) once its rejections exceed ``max_fallbacks``."""
