@@ -85,6 +85,7 @@ def _warm():
     gl.SequentialBuilder(warm).run(1, seed=0)
     ExactSampler(warm).run(1, seed=0)
     ExactSampler(gl.Problem.create(gl.slab(15, 30, lid=100.0), 0.2)).run(3, seed=21)  # meets repaired dead ends
+    ExactSampler(gl.Problem.create(gl.slab(30, 24, lid=100.0), 0.2)).run(3, seed=7)  # wide: the local relaxation
 
 
 def _baseline_rows(path, args, name, mu):

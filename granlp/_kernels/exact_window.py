@@ -56,12 +56,14 @@ import numpy as np
 from ..equations import vertex_split
 from . import bead_base, bead_shift, bead_slopes, incoming
 
-__all__ = ["FEASIBLE", "INFEASIBLE", "UNDECIDED", "N_SLOT", "Tables", "tables", "window_rows", "farkas_lp",
-           "rows_multipliers", "farkas_check", "window_test", "CompiledWindow"]
+__all__ = ["FEASIBLE", "INFEASIBLE", "UNDECIDED", "RELAXED", "N_SLOT", "Tables", "tables", "window_rows",
+           "local_rows", "farkas_lp", "rows_multipliers", "farkas_check", "window_test", "CompiledWindow"]
 
 #: Verdicts of :func:`farkas_lp`: a point with every row above the tolerance; a Farkas
-#: combination of the rows; neither (round-off, an iteration cap).
-FEASIBLE, INFEASIBLE, UNDECIDED = 0, 1, 2
+#: combination of the rows; neither (round-off, an iteration cap).  :func:`window_test`
+#: on a local relaxation adds ``RELAXED``: the relaxation has a point, which says
+#: nothing of the whole window.
+FEASIBLE, INFEASIBLE, UNDECIDED, RELAXED = 0, 1, 2, 3
 
 
 @numba.njit(cache=True, inline="always")
@@ -311,6 +313,94 @@ def window_rows(lat, a, depth, out, order, k, scale):
         elif hi < math.inf:
             p0[v] = hi
     return gi, gv, h, gam, bead, vid, p0
+
+
+@numba.njit(cache=True)
+def local_rows(gi, gv, h, p0, vid, centre, half, cyclic):
+    """A local relaxation of the window: the free ``p`` near column ``centre`` and the rows that involve no other.
+
+    Bead ``(a + l, i)`` lies at ``i + l / 2`` in the columns of layer ``a`` (the
+    sheared convention: a bead sits below its two parents ``i`` and ``i + 1``); its
+    variable is kept when that position is within ``half`` of ``centre`` (cyclic
+    distance on a slab).  A row is kept when every variable it involves is kept, so
+    the kept rows are a subset of the window's in fewer variables: a Farkas
+    combination of them, zero on the other rows, is one of the whole window (the
+    rows left out involve only variables the combination does not touch).  A point
+    of the relaxation proves nothing.
+
+    Parameters
+    ----------
+    gi, gv, h, p0, vid
+        The window's rows, start and variables (:func:`window_rows`).
+    centre : int
+        A column of layer ``a`` (the last fixed draw's).
+    half : float
+        Half-width of the kept stretch, in columns.
+    cyclic : bool
+        Whether the layers close on themselves (a slab).
+
+    Returns
+    -------
+    gi2, gv2, h2, p02
+        The relaxation's rows and start, its variables renumbered ``0 .. n2 - 1``.
+    rowmap : numpy.ndarray of int64, shape (m2,)
+        The window row of each kept row.
+    """
+    m, ns = gi.shape
+    n = p0.size
+    W = vid.shape[1]
+    newid = np.full(n + 1, -1, dtype=np.int64)
+    for l in range(vid.shape[0]):
+        for i in range(W):
+            v = vid[l, i]
+            if v < 0:
+                continue
+            d = i + 0.5 * l - centre
+            if cyclic:
+                d -= W * math.floor(d / W + 0.5)
+            if abs(d) <= half:
+                newid[v] = 0
+    n2 = 0
+    for v in range(n):
+        if newid[v] == 0:
+            newid[v] = n2
+            n2 += 1
+    keep = np.zeros(m, dtype=np.bool_)
+    m2 = 0
+    for c in range(m):
+        ok = True
+        for e in range(ns):
+            v = gi[c, e]
+            if v < 0:
+                break
+            if newid[v] < 0:
+                ok = False
+                break
+        keep[c] = ok
+        if ok:
+            m2 += 1
+    gi2 = np.full((m2, ns), -1, dtype=np.int64)
+    gv2 = np.zeros((m2, ns))
+    h2 = np.zeros(m2)
+    rowmap = np.zeros(m2, dtype=np.int64)
+    c2 = 0
+    for c in range(m):
+        if not keep[c]:
+            continue
+        for e in range(ns):
+            v = gi[c, e]
+            if v < 0:
+                break
+            gi2[c2, e] = newid[v]
+            gv2[c2, e] = gv[c, e]
+        h2[c2] = h[c]
+        rowmap[c2] = c
+        c2 += 1
+    p02 = np.zeros(n2)
+    for v in range(n):
+        if newid[v] >= 0:
+            p02[newid[v]] = p0[v]
+    return gi2, gv2, h2, p02, rowmap
 
 
 @numba.njit(cache=True)
@@ -773,13 +863,16 @@ def farkas_check(tab, ka, k0, k1, y, fixed, vals, rel_tol):
 
 
 @numba.njit(cache=True)
-def window_test(lat, tab, a, depth, out, order, k, tol, max_iter, rel_tol):
+def window_test(lat, tab, a, depth, out, order, k, tol, max_iter, rel_tol, half):
     """The repair window's verdict: rows in ``p``, the LP, and a found certificate verified.
 
     :func:`window_rows`, :func:`farkas_lp`; a combination found is mapped to the
     window's equilibrium rows (:func:`rows_multipliers`) and verified by
     :func:`farkas_check` with layer ``a - 1`` and the first ``k`` beads of
-    ``order`` fixed at their forces in ``out``.
+    ``order`` fixed at their forces in ``out``.  With ``half > 0`` (and ``k > 0``)
+    the LP is that of the local relaxation around the last fixed draw
+    (:func:`local_rows`): its combination, zero on the other rows, is checked on
+    the whole window's rows in the same way.
 
     Parameters
     ----------
@@ -792,13 +885,17 @@ def window_test(lat, tab, a, depth, out, order, k, tol, max_iter, rel_tol):
         window's free ``p``).
     rel_tol : float
         The check's relative margin.
+    half : float
+        Half-width in columns of the local relaxation (:func:`local_rows`); 0: the
+        whole window.
 
     Returns
     -------
     status : int
         :data:`FEASIBLE` (a point: a "maybe"), :data:`INFEASIBLE` (a certificate
-        found *and verified*: a proof) or :data:`UNDECIDED` (no verdict, or a
-        certificate that does not verify).
+        found *and verified*: a proof), :data:`UNDECIDED` (no verdict, or a
+        certificate that does not verify) or :data:`RELAXED` (the local
+        relaxation has a point: no verdict on the whole window).
     check : tuple
         ``(ok, lower, upper, margin, relative, scale, r)`` of :func:`farkas_check`
         (meaningful with :data:`INFEASIBLE`).
@@ -807,10 +904,19 @@ def window_test(lat, tab, a, depth, out, order, k, tol, max_iter, rel_tol):
     """
     q1, q2, s1, s2, p = out
     gi, gv, h, gam, bead, vid, p0 = window_rows(lat, a, depth, out, order, k, tab.mean[a])
-    status, lam, pt, level, iters = farkas_lp(gi, gv, h, p0, tol, max(max_iter, 4 * (p0.size + 1)))
     empty = (False, 0.0, 0.0, 0.0, 0.0, 0.0, np.zeros(0))
-    if status != INFEASIBLE:
-        return status, empty, iters
+    if half > 0 and k > 0 and 2 * half + 1 < lat.mask.shape[1]:
+        gi2, gv2, h2, p02, rowmap = local_rows(gi, gv, h, p0, vid, order[k - 1], half, lat.cyclic)
+        status, lam2, pt, level, iters = farkas_lp(gi2, gv2, h2, p02, tol, max(max_iter, 4 * (p02.size + 1)))
+        if status != INFEASIBLE:
+            return (RELAXED if status == FEASIBLE else status), empty, iters
+        lam = np.zeros(h.size)
+        for c2 in range(rowmap.size):
+            lam[rowmap[c2]] = lam2[c2]
+    else:
+        status, lam, pt, level, iters = farkas_lp(gi, gv, h, p0, tol, max(max_iter, 4 * (p0.size + 1)))
+        if status != INFEASIBLE:
+            return status, empty, iters
     y = rows_multipliers(lat, tab, a, depth, lam, gam, bead, vid)
     k0 = tab.first[a]
     ka = tab.first[a - 1] if a > 0 else k0
@@ -854,6 +960,9 @@ class CompiledWindow:
         Simplex pivots before the verdict is left undecided.
     rel_tol : float
         The check's relative margin.
+    half : float
+        Half-width in columns of the local relaxation solved instead of the whole
+        window (:func:`local_rows`; 0: the whole window).
 
     Attributes
     ----------
@@ -861,14 +970,17 @@ class CompiledWindow:
         Tests.
     undecided : int
         Tests without a verdict (the caller then asks HiGHS).
+    relaxed : bool
+        Whether the last test was undecided because the local relaxation has a point.
     certificate : CertificateCheck or None
         The verified check of the last infeasible verdict.
     check : tuple or None
         The same as :func:`farkas_check` returned it (for the compiled segment cut).
     """
 
-    def __init__(self, lat, form, tol=1e-9, max_iter=200, rel_tol=1e-9):
+    def __init__(self, lat, form, tol=1e-9, max_iter=200, rel_tol=1e-9, half=0.0):
         self.lat = lat
+        self.half = float(half)
         self.form = form
         self.tab = tables(form)
         self.tol = float(tol)
@@ -876,6 +988,7 @@ class CompiledWindow:
         self.rel_tol = float(rel_tol)
         self.calls = 0
         self.undecided = 0
+        self.relaxed = False
         self.certificate = None
         self.check = None
         self._state = None
@@ -906,7 +1019,8 @@ class CompiledWindow:
         self.certificate = None
         out = tuple(out[:5])
         st, chk, _ = window_test(self.lat, self.tab, int(a), int(depth), out, order, int(k), self.tol,
-                                 self.max_iter, self.rel_tol)
+                                 self.max_iter, self.rel_tol, self.half)
+        self.relaxed = st == RELAXED
         if st == FEASIBLE:
             return True
         if st != INFEASIBLE:

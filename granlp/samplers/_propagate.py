@@ -46,7 +46,7 @@ from .._kernels.window import (
 )
 
 __all__ = ["Window", "Band", "window_record", "sigma_interval", "window_kernel", "complete_kernel", "propagate_rows",
-           "certify_kernel", "last_witnessed", "repair_kernel", "REPAIR_CUT", "REPAIR_ALL", "REPAIR_NONE",
+           "certify_kernel", "last_witnessed", "prefix_witnessed", "repair_kernel", "REPAIR_CUT", "REPAIR_ALL", "REPAIR_NONE",
            "REPAIR_UNDECIDED", "segment_cut", "repair_loop", "LOOP_DONE", "LOOP_DEAD_END", "LOOP_BUDGET", "LOOP_FIELDS",
            "Effort", "EFFORT_FIELDS", "CERT_EFFORT_FIELDS", "DEAD_END", "OK", "NEED_LP"]
 
@@ -785,23 +785,15 @@ def last_witnessed(lat, win, start, direction, z, out):
         infeasible.
     """
     mask, ul, ur, cyclic = lat.mask, lat.ul, lat.ur, lat.cyclic
-    D, W = mask.shape
-    q1, q2, s1, s2, p, plo, phi = out
+    W = mask.shape[1]
     base, ch, work, nxt = new_chain(W), new_chain(W), new_chain(W), new_chain(W)
     order = np.empty(W, dtype=np.int64)
     src = (work[V1:V1 + 1], work[V2:V2 + 1], work[S1:S1 + 1], work[S2:S2 + 1])
-    scale = layer_boxes(lat, z, q1, q2, s1, s2, base)
-    tol = win.rtol * scale
-    dead, closed = _layer_system(lat, z, base, tol)
-    if closed and not dead and cycle_dead(base, tol):
-        return -1
-    if dead:
-        return -1
-    relax(base, 2 if cyclic else 1)
-    if crossed(mask, z, base, tol):
+    ok, tol = _witness_base(lat, win, z, out, base)
+    if not ok:
         return -1
     vis = order[:layer_order(mask, z, start, direction, order)]
-    prow = p[z]
+    prow = out[4][z]
     sub = Band(mask[z:z + 3], ul[z:z + 3], ur[z:z + 3], cyclic, lat.lid, lat.w, lat.coef, lat.slopes)
     good, bad = 0, vis.size
     while bad - good > 1:
@@ -811,6 +803,50 @@ def last_witnessed(lat, win, start, direction, z, out):
         else:
             bad = m
     return good
+
+
+@numba.njit(cache=True)
+def _witness_base(lat, win, z, out, base):
+    """Layer ``z``'s one-layer chain, settled, into ``base``: ``(feasible, tol)``."""
+    scale = layer_boxes(lat, z, out[0], out[1], out[2], out[3], base)
+    tol = win.rtol * scale
+    dead, closed = _layer_system(lat, z, base, tol)
+    if dead or (closed and cycle_dead(base, tol)):
+        return False, tol
+    relax(base, 2 if lat.cyclic else 1)
+    return not crossed(lat.mask, z, base, tol), tol
+
+
+@numba.njit(cache=True)
+def prefix_witnessed(lat, win, vis, z, out, k):
+    """Whether the first ``k`` beads of layer ``z`` in the order ``vis`` are shown to have a completion over rows ``z .. z+2``.
+
+    One prefix of :func:`last_witnessed` (:func:`_prefix_witness`, by construction,
+    exact up to the propagation's tolerance): True is a witness, False proves
+    nothing.  Needs the regular lattice and ``z + 2 < depth``.
+
+    Parameters
+    ----------
+    lat, win, out
+        As :func:`last_witnessed`.
+    vis : numpy.ndarray of int64
+        The beads of layer ``z`` in visiting order.
+    z, k : int
+        The layer and the prefix length (``0 <= k <= vis.size``).
+
+    Returns
+    -------
+    bool
+    """
+    mask, ul, ur, cyclic = lat.mask, lat.ul, lat.ur, lat.cyclic
+    W = mask.shape[1]
+    base, ch, work, nxt = new_chain(W), new_chain(W), new_chain(W), new_chain(W)
+    src = (work[V1:V1 + 1], work[V2:V2 + 1], work[S1:S1 + 1], work[S2:S2 + 1])
+    ok, tol = _witness_base(lat, win, z, out, base)
+    if not ok:
+        return False
+    sub = Band(mask[z:z + 3], ul[z:z + 3], ur[z:z + 3], cyclic, lat.lid, lat.w, lat.coef, lat.slopes)
+    return _prefix_witness(k, vis, out[4][z], sub, src, base, tol, ch, work, nxt)
 
 
 # ---------------------------------------------------------------------------
@@ -934,10 +970,13 @@ def repair_kernel(lat, win, tab, start, direction, z, k_lo, out, lp):
         The layer (``z + 1`` the dead end, ``z + 1 < depth``).
     k_lo : int
         Visiting positions before ``k_lo`` are proven (never refuted).
-    lp : (float, int, float, int)
-        The LP's tolerance and pivot cap, the check's relative margin, and the
+    lp : (float, int, float, int, float)
+        The LP's tolerance and pivot cap, the check's relative margin, the
         window's layers of rows below ``z`` (2: the band just above the dead end; 3:
-        the band one layer higher).
+        the band one layer higher), and the half-width of the local relaxation
+        tried instead of the whole window (0: the whole window; wide pilings).  A
+        relaxation with a point is decided by a witness of the prefix
+        (:func:`prefix_witnessed`, band 2) or left undecided.
 
     Returns
     -------
@@ -952,7 +991,7 @@ def repair_kernel(lat, win, tab, start, direction, z, k_lo, out, lp):
     """
     mask = lat.mask
     W = mask.shape[1]
-    tol, max_iter, rel_tol, depth = lp
+    tol, max_iter, rel_tol, depth, half = lp
     order = np.empty(W, dtype=np.int64)
     vis = order[:layer_order(mask, z, start, direction, order)]
     end = vis.size
@@ -977,8 +1016,10 @@ def repair_kernel(lat, win, tab, start, direction, z, k_lo, out, lp):
                 probe = hi
             else:
                 break
-        st, c, _ = window_test(lat, tab, z, depth, out5, vis, probe, tol, max_iter, rel_tol)
+        st, c, _ = window_test(lat, tab, z, depth, out5, vis, probe, tol, max_iter, rel_tol, half)
         tests += 1
+        if st == 3:  # RELAXED: the local relaxation has a point; a witness of the whole window, or HiGHS
+            st = 0 if (depth == 2 and z + 2 < mask.shape[0] and prefix_witnessed(lat, win, vis, z, out, probe)) else 2
         if st == 2:  # UNDECIDED
             return REPAIR_UNDECIDED, 0, 0.0, 0.0, tests
         if st == 1:  # refuted, verified
@@ -1033,9 +1074,10 @@ def repair_loop(lat, win, tab, start, direction, rng, state, out, effort, counts
         The repairs made, ``(b, zb, i, x, lo, hi)`` from row ``cnt[0]`` on (the
         count ``cnt = records[1][depth:]`` is updated), and the repairs per
         dead-end layer (``records[1][:depth]``).
-    limits : (int, int, float, int, float)
+    limits : (int, int, float, int, float, float)
         ``max_repairs``, the rejection budget, the LP's tolerance and pivot cap, the
-        check's relative margin.
+        check's relative margin, the half-width of the local relaxation
+        (:func:`repair_kernel`).
 
     Returns
     -------
@@ -1045,7 +1087,7 @@ def repair_loop(lat, win, tab, start, direction, rng, state, out, effort, counts
     """
     D, W = lat.mask.shape
     rec, per = records
-    max_repairs, budget, tol, max_iter, rel_tol = limits
+    max_repairs, budget, tol, max_iter, rel_tol, half = limits
     z = int(state[0])
     rk = int(state[1])
     ovr_lo = state[2]
@@ -1069,7 +1111,7 @@ def repair_loop(lat, win, tab, start, direction, rng, state, out, effort, counts
         if first + n <= lo:
             return LOOP_DEAD_END
         st, kb, c_lo, c_hi, tests = repair_kernel(lat, win, tab, start, direction, zt, lo - first, out,
-                                                  (tol, max_iter, rel_tol, 2))
+                                                  (tol, max_iter, rel_tol, 2, half))
         if st == REPAIR_ALL and kb == 0 and first > proven and zt > 0:
             # the first draw of the layer refuted whatever its value: the band one layer higher
             counts[4] += tests
@@ -1079,7 +1121,7 @@ def repair_loop(lat, win, tab, start, direction, rng, state, out, effort, counts
             if first > max(first2, proven):
                 st2, kb2, lo2, hi2, tests2 = repair_kernel(lat, win, tab, start, direction, zt - 1,
                                                            max(first2, proven) - first2, out,
-                                                           (tol, max_iter, rel_tol, 3))
+                                                           (tol, max_iter, rel_tol, 3, half))
             counts[4] += tests2
             if st2 != REPAIR_CUT:
                 return LOOP_DEAD_END  # (the caller's repair does both bands again, and more)

@@ -131,6 +131,7 @@ from .._kernels.exact_tail import transplant
 from .._kernels.exact_window import CompiledWindow
 from ._propagate import (CERT_EFFORT_FIELDS, DEAD_END, EFFORT_FIELDS, LOOP_BUDGET, LOOP_DONE, LOOP_FIELDS, NEED_LP, OK,
                          REPAIR_ALL, REPAIR_CUT, REPAIR_NONE, certify_kernel, complete_kernel, last_witnessed,
+                         prefix_witnessed,
                          repair_kernel, repair_loop, segment_cut, window_kernel, window_record)
 from .base import IndependentSampler
 
@@ -255,9 +256,12 @@ class ExactSampler(IndependentSampler):
         self.repair_layers = 2  # layers above a dead end searched by the window repair
         self.max_repairs = 20  # repairs at one dead-end layer before the membership tests take over
         self.fast_max_iter = 200  # simplex pivots of the compiled repair window before HiGHS decides
-        # the compiled repair window on the regular lattice up to this width: its dense simplex costs
-        # O(width^2) a pivot and about 4 width pivots, measured dearer than HiGHS at width 50
+        # the compiled repair window on the regular lattice: the whole window up to this width; its
+        # dense simplex costs O(width^2) a pivot and about 4 width pivots, measured dearer than HiGHS
+        # at width 50, so wider pilings solve a local relaxation of fast_local columns either side
+        # of the refuted draw (a verified refutation, or a witness, or HiGHS)
         self.fast_width = 24
+        self.fast_local = 4.0
         self._fast = None  # the compiled repair window (regular lattice), built at the first repair
         self._fast_orders = {}
         # a network is drawn again from its first layer (its random stream going on) when
@@ -815,7 +819,8 @@ class ExactSampler(IndependentSampler):
                 else:
                     st, kb, c_lo, c_hi, tests = repair_kernel(self._lat, self._win, self._fast.tab, start, direction,
                                                               zt, lo - first, tuple(arrays),
-                                                              (1e-9, self.fast_max_iter, 1e-9, 2))
+                                                              (1e-9, self.fast_max_iter, 1e-9, 2,
+                                                               self._local_half()))
                 eff["repair_fast"] += tests
                 eff["repair_witnesses"] += int(z + 1 < self.problem.shape[0])
                 if st == REPAIR_CUT:
@@ -897,6 +902,9 @@ class ExactSampler(IndependentSampler):
             vis = self._fast_orders[z] = np.asarray(order, dtype=np.int64)
         eff["repair_fast"] += 1
         ok = self._fast.test(z, arrays, vis, k, depth)
+        if ok is None and self._fast.relaxed and depth == 2 and z + 2 < self.problem.shape[0]:
+            # a local relaxation with a point: a witness of the prefix decides it, or HiGHS
+            ok = True if prefix_witnessed(self._lat, self._win, vis, z, tuple(arrays), k) else None
         if ok is None:
             eff["repair_fast_undecided"] += 1
         return ok
@@ -1107,12 +1115,16 @@ class ExactSampler(IndependentSampler):
     def _compiled_window(self):
         """The compiled repair window of the sampler's lattice, built at its first use."""
         if self._fast is None:
-            self._fast = CompiledWindow(self._lat, self._form, max_iter=self.fast_max_iter)
+            self._fast = CompiledWindow(self._lat, self._form, max_iter=self.fast_max_iter, half=self._local_half())
         return self._fast
 
     def _use_fast(self):
-        """Whether the repair's windows go to the compiled LP first (regular lattice, width up to ``fast_width``)."""
-        return not self._general and self.problem.shape[1] <= self.fast_width
+        """Whether the repair's windows go to the compiled LP first (the regular lattice)."""
+        return not self._general
+
+    def _local_half(self):
+        """Half-width of the compiled window's local relaxation: 0 (the whole window) up to ``fast_width``."""
+        return 0.0 if self.problem.shape[1] <= self.fast_width else float(self.fast_local)
 
     def _repair_loop_start(self, arrays, per):
         """The state of the compiled drawing loop of a network (regular lattice), or None."""
@@ -1132,7 +1144,7 @@ class ExactSampler(IndependentSampler):
         counts = loop["counts"]
         counts[:] = 0
         limits = (int(self.max_repairs), int(self.max_fallbacks - (eff["rejections"] - self._rejections_at)), 1e-9,
-                  int(self.fast_max_iter), 1e-9)
+                  int(self.fast_max_iter), 1e-9, self._local_half())
         code = repair_loop(self._lat, self._win, self._fast.tab, start, direction, rng, state, tuple(arrays), keff,
                            counts, (loop["rec"], loop["per"]), limits)
         for k, v in zip(LOOP_FIELDS, counts):
