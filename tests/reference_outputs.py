@@ -30,6 +30,8 @@ CASES = {
                                 "sequential", {}, 2, 5),
     "sequential-disorder": (lambda: gl.slab(15, 60, disorder=3.0, disorder_seed=1), 0.3, 0.0, "sequential", {}, 2, 6),
     "exact-slab-mu0.2": (lambda: gl.slab(15, 60), 0.2, 0.0, "exact", {}, 3, 7),
+    # deep enough for the repair's band one layer higher (depth-3 windows): its certificates decide the networks
+    "exact-slab-deep": (lambda: gl.slab(15, 300), 0.2, 0.0, "exact", {}, 2, 41),
     "exact-lid-rejections": (lambda: gl.slab(15, 30, lid=100.0), 0.2, 0.0, "exact", {}, 2, 8),
     "exact-certify": (lambda: gl.slab(15, 60), 0.4, 0.0, "exact", {"method": "certify"}, 2, 9),
     "exact-lp": (lambda: gl.slab(6, 8), 0.4, 0.0, "exact", {"method": "lp"}, 1, 10),
