@@ -26,6 +26,7 @@ Usage::
     timeout 3000 python scripts/bench_uniform.py --schedules --sizes 15x50 --count 400  # fixed vs measured
     python scripts/bench_uniform.py --engines            # table engine (default) vs cone engine, 4 sizes
     python scripts/bench_uniform.py --engines --sizes 15x200 --engine-list table --overrelax 0 0.9 0.98
+    python scripts/bench_uniform.py --collective --sizes 15x50 15x200    # collective moves vs the default
 
 ``--engines`` runs the sampler itself (``UniformSampler.run_chains``, fixed schedule:
 ``--burn-sweeps`` sweeps, then ``--per`` states per chain over ``--sweeps`` sweeps) with
@@ -44,6 +45,15 @@ earlier versions (thin one sweep, burn-in 100 sweeps) with the default, measured
 ``--count`` networks from the same seed, through ``UniformSampler.run``: CPU seconds of
 the whole run (start, pilot, chains, verification, diagnostics), the verdict, and the
 CPU seconds per effective sample (smallest bulk ESS).
+
+``--collective`` runs the default sampler (table engine) and the same sampler with
+collective moves mixed into every sweep (``granlp.samplers._collective``: exact Gibbs
+steps along long-wavelength modes of ``u`` over whole rows or blocks of rows), from the
+same seed in the same run, one state stored per ``--sweeps // --per`` sweeps: CPU
+seconds per effective sample of the bottom-layer charges, of the charges at mid depth
+and of the P(f) bins, sweeps per effective sample, and the chord lengths of the
+collective directions against those of single-bead moves measured on the same states
+(``--collective-specs`` chooses the mixtures).
 
 hopsy is optional: ``pip install hopsy`` (PyPI; pulls PolyRound, optlang, arviz,
 pandas, scikit-learn).
@@ -66,7 +76,7 @@ from granlp.diagnostics import ConvergenceWarning
 from granlp.samplers.uniform import DEFAULT_COMPENSATION, DEFAULT_OVERRELAX, DIRECTIONS, UniformSampler, halfspaces
 
 __all__ = ["shear_matrix", "response_decay", "granlp_run", "hopsy_run", "report", "schedule_run", "engine_run",
-           "probe_ms_per_sweep", "engines_table", "main"]
+           "probe_ms_per_sweep", "engines_table", "chord_probe", "collective_run", "collective_table", "main"]
 
 
 def response_decay(width, depth, mu, lam, depths=(2, 5, 10, 20, 50, 100), disorder=0.0, disorder_seed=0):
@@ -337,6 +347,167 @@ def engines_table(sizes, mu, chains, sweeps, per, burn_sweeps, seed, cone_budget
     return rows
 
 
+#: Mixtures of ``--collective`` (``CollectiveSampler(collective=...)``): moves per sweep
+#: ("D": one per row), largest log2 of the rows of a block, largest mode along the width,
+#: profile in depth (0 flat, 1 a sine bump).
+COLLECTIVE_SPECS = ("D,0,0,1", "D,0,7,1", "D,9,2,1", "D,9,2,0")
+
+
+def _spec(text, depth):
+    n, lmax, mmax, prof = (x.strip() for x in text.split(","))
+    n = depth * (int(n[:-1]) if n[:-1] else 1) if n.endswith("D") else int(n)
+    return n, min(int(lmax), int(math.log2(depth))), int(mmax), int(prof)
+
+
+def chord_probe(problem, P, spec, n_dir, seed):
+    """Chords of collective directions and of single-bead moves on the stored states ``P`` (k, depth, width).
+
+    For each state, ``n_dir`` directions drawn as the chains draw them
+    (:func:`granlp.samplers._collective.draw_direction` with ``spec = (max_log2_rows,
+    max_mode, profile)``) and ``n_dir`` single beads (row and column uniform): the
+    exact chord of each line, no move.
+
+    Returns
+    -------
+    coll : numpy.ndarray, shape (k n_dir, N_STAT)
+        The collective directions' records (columns of ``_collective.N_STAT``).
+    single : numpy.ndarray, shape (k n_dir, 2)
+        Row and chord length (displacement of the bead's ``u``) of each single-bead line.
+    """
+    from granlp.samplers import _collective as CO
+
+    s = UniformSampler(problem)
+    mask, ul, ur, cyclic, lid, w, _ = s._static
+    coef = H.bead_coefficients(problem, compact=True)
+    lam = s.compensation
+    grid = (mask, ul, ur, bool(cyclic), lid, w)
+    D, W = mask.shape
+    rng = np.random.default_rng(seed)
+    coll, single = [], []
+    for p in P:
+        u = np.zeros((D, W))
+        H.sheared_of_p(mask, ul, ur, lid, w, coef, lam, np.ascontiguousarray(p), u)
+        f = tuple(np.zeros((D, W)) for _ in range(5))
+        H.forward_sheared(mask, ul, ur, lid, w, coef, lam, u, 0, f)
+        d = tuple(np.zeros((D, W)) for _ in range(5))
+        for _ in range(n_dir):
+            du = np.zeros((D, W))
+            r, L, m = CO.draw_direction(spec, rng, du)
+            CO.line_response(grid, coef, lam, du, r, d)
+            tmin, tmax, zlo, zhi, glo, ghi = CO.line_chord(coef, f, d, r)
+            coll.append([r, L, m, tmax - tmin, zlo - r, zhi - r, glo, ghi])
+            du = np.zeros((D, W))
+            r, i = int(rng.integers(D)), int(rng.integers(W))
+            du[r, i] = 1.0
+            CO.line_response(grid, coef, lam, du, r, d)
+            tmin, tmax = CO.line_chord(coef, f, d, r)[:2]
+            single.append([r, tmax - tmin])
+    return np.array(coll), np.array(single)
+
+
+def collective_run(problem, collective, chains, sweeps, per, burn_sweeps, seed):
+    """The table engine's chains with ``collective`` moves (``(0, 0, 0, 0)``: the default sampler); fixed schedule.
+
+    Diagnosed: the charges of four bottom-layer beads, of two beads at mid depth,
+    and the bottom half's P(f) bins.  Every stored network passes the shared checker
+    (``run_chains``).
+
+    Returns
+    -------
+    dict
+        ``cpu_seconds`` (chains incl. burn-in), ``ms_per_sweep``, ``max_rhat``, per group
+        ``ess_*`` (smallest bulk ESS), ``cpu_per_ess_*`` and ``sweeps_per_ess_*``
+        (stored sweeps over the ESS) for ``bottom``, ``mid``, ``bins``; ``stats`` (the
+        collective moves' records), ``x`` (the stored ``p``, (chains, per, depth, width)).
+    """
+    from granlp.samplers._collective import CollectiveSampler
+
+    N = problem.n_beads
+    D, W = problem.shape
+    every = max(1, sweeps // per)
+    beads = [(D - 1, i) for i in sorted({0, W // 4, W // 2, (3 * W) // 4})] + [(D // 2, 0), (D // 2, W // 2)]
+    s = CollectiveSampler(problem, collective=collective, chains=chains, thin=every * N, burn_in=burn_sweeps * N,
+                          beads=beads)
+    s._warm()
+    res = s.run_chains(per, seed=seed)
+    d = res.diagnostics
+    q = d["quantities"]
+    groups = {"bottom": f"C[{D - 1},", "mid": f"C[{D // 2},", "bins": "P("}
+    cpu = d["cpu_seconds"]
+    out = {"collective": collective, "cpu_seconds": cpu, "max_rhat": d["max_rhat"], "stats": s.move_stats,
+           "ms_per_sweep": 1e3 * cpu / (chains * (burn_sweeps + per * every)), "x": res.x}
+    for g, prefix in groups.items():
+        e = min(v["ess_bulk"] for k, v in q.items() if k.startswith(prefix))
+        out[f"ess_{g}"] = e
+        out[f"cpu_per_ess_{g}"] = cpu / e
+        out[f"sweeps_per_ess_{g}"] = chains * per * every / e
+    return out
+
+
+def _chord_summary(coll, single, D_W):
+    """Lines of text: median chords by block length and mode against single-bead chords at the same rows."""
+    lines = []
+    sr, sc = single[:, 0], single[:, 1]
+    for L in np.unique(coll[:, 1]):
+        for mlo, mhi, label in ((0, 0, "m = 0"), (1, 2, "m = 1-2"), (3, 99, "m >= 3")):
+            sel = (coll[:, 1] == L) & (coll[:, 2] >= mlo) & (coll[:, 2] <= mhi)
+            if not sel.any():
+                continue
+            c = coll[sel]
+            rows = c[:, 0]
+            near = np.median(sc[(sr >= rows.min()) & (sr <= rows.max() + L - 1)]) if len(sc) else math.nan
+            inside = np.mean((c[:, 5] >= 0) & (c[:, 5] < L))
+            below = c[(c[:, 5] >= L), 5]
+            g = np.nanmedian(np.r_[c[:, 6], c[:, 7]])
+            lines.append(f"    L = {int(L):3d} rows, {label:7s}: {sel.sum():5d} lines, median chord {np.median(c[:, 3]):8.3g} "
+                         f"(single bead, same rows: {near:8.3g}; ratio x sqrt(L W): {np.median(c[:, 3]) * math.sqrt(L * D_W) / near:5.2f}); tmax set inside the block {100 * inside:4.0f} %, "
+                         f"below it {100 * len(below) / len(c):4.0f} % (median {np.median(below) if len(below) else 0:.0f} "
+                         f"rows below r); binding law / charge: median {g:.2g}")
+    return lines
+
+
+def collective_table(sizes, mu, chains, sweeps, per, burn_sweeps, seed, specs=COLLECTIVE_SPECS, probe=20):
+    """Print the cost per effective sample with collective moves against the default, same seed, same run.
+
+    Returns
+    -------
+    dict
+        ``{(width, depth): [collective_run results]}``, the default first.
+    """
+    print(f"collective moves: mu = {mu}, {chains} chains, {burn_sweeps} burn-in sweeps, {per} stored per chain over "
+          f"{sweeps} sweeps, seed {seed}; CPU s per effective sample (smallest bulk ESS) of 4 bottom-layer charges, "
+          "2 charges at mid depth, the bottom half's P(f) bins; CPU of the chains incl. burn-in; spec = (moves per "
+          "sweep, max log2 rows, max mode, profile)", flush=True)
+    print(f"  {'slab':>9s} {'spec':>16s} {'ms/sweep':>9s} {'s/ESS Cbot':>10s} {'s/ESS Cmid':>10s} {'s/ESS P(f)':>10s} "
+          f"{'sw/ESS bot':>10s} {'sw/ESS mid':>10s} {'sw/ESS P(f)':>11s} {'R-hat':>6s} {'CPU s':>7s}", flush=True)
+    rows = {}
+    for size in sizes:
+        W, D = (int(x) for x in size.lower().split("x"))
+        pr = Problem.create(slab(W, D), mu)
+        out = []
+        for text in ("0,0,0,0",) + tuple(specs):
+            spec = _spec(text, D)
+            r = collective_run(pr, spec, chains, sweeps, per, burn_sweeps, seed)
+            out.append(r)
+            print(f"  {W:>4d}x{D:<4d} {str(spec):>16s} {r['ms_per_sweep']:9.2f} {r['cpu_per_ess_bottom']:10.3g} "
+                  f"{r['cpu_per_ess_mid']:10.3g} {r['cpu_per_ess_bins']:10.3g} {r['sweeps_per_ess_bottom']:10.3g} "
+                  f"{r['sweeps_per_ess_mid']:10.3g} {r['sweeps_per_ess_bins']:11.3g} {r['max_rhat']:6.3f} "
+                  f"{r['cpu_seconds']:7.1f}", flush=True)
+            if spec[0] > 0:
+                b = out[0]
+                print(f"  {'':>9s} ratio to the default, CPU s per ESS: bottom {r['cpu_per_ess_bottom'] / b['cpu_per_ess_bottom']:.2f}, "
+                      f"mid {r['cpu_per_ess_mid'] / b['cpu_per_ess_mid']:.2f}, P(f) {r['cpu_per_ess_bins'] / b['cpu_per_ess_bins']:.2f}",
+                      flush=True)
+                if probe:
+                    P = b["x"][:, -1]
+                    coll, single = chord_probe(pr, P, spec[1:], probe * D // len(P), seed)
+                    print(f"  {'':>9s} chords on the default chains' last states ({len(P)} states):", flush=True)
+                    for line in _chord_summary(coll, single, W):
+                        print(line, flush=True)
+        rows[(W, D)] = out
+    return rows
+
+
 def report(name, r):
     ok = "" if r["checker_ok"] else "  (CHECKER: some networks violate the model)"
     print(f"  {name:44s} {r['steps_per_second']:10.3g} steps/s  min ESS {r['min_ess']:7.1f}  "
@@ -373,6 +544,12 @@ def main(argv=None):
     ap.add_argument("--overrelax", type=float, nargs="+", default=[DEFAULT_OVERRELAX],
                     help="with --engines or --schedules: reflection probabilities to compare in the same run "
                          "(default: the sampler's default)")
+    ap.add_argument("--collective", action="store_true",
+                    help="only compare collective moves mixed into the sweep with the default sampler on --sizes "
+                         "(default here 15x50 15x200); --sweeps, --per, --burn-sweeps, --chains, --seed apply")
+    ap.add_argument("--collective-specs", nargs="+", default=list(COLLECTIVE_SPECS),
+                    help="with --collective: mixtures 'moves,max_log2_rows,max_mode,profile' (moves 'D': one per row "
+                         "per sweep; profile 0 flat, 1 sine bump in depth)")
     ap.add_argument("--engine-list", nargs="+", choices=("table", "cone"), default=["table", "cone"],
                     help="with --engines: the engines to run (default both)")
     args = ap.parse_args(argv)
@@ -381,6 +558,11 @@ def main(argv=None):
         engines_table(args.sizes or ["15x50", "15x200", "15x1000", "50x100"], args.mu, args.chains, args.sweeps,
                       args.per, args.burn_sweeps, args.seed, args.cone_budget, overrelax=tuple(args.overrelax),
                       engines=tuple(args.engine_list))
+        return 0
+    if args.collective:
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        collective_table(args.sizes or ["15x50", "15x200"], args.mu, args.chains, args.sweeps, args.per,
+                         args.burn_sweeps, args.seed, specs=tuple(args.collective_specs))
         return 0
     args.sizes = args.sizes or ["15x50", "25x100"]
     if args.response:
