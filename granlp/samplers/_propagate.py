@@ -1003,23 +1003,33 @@ def repair_kernel(lat, win, tab, start, direction, z, k_lo, out, lp):
     loaded = -1
     chk = (False, 0.0, 0.0, 0.0, 0.0, 0.0, np.zeros(0))
     k = last_witnessed(lat, win, start, direction, z, out) if (depth == 2 and z + 2 < mask.shape[0]) else -1
-    # (the same control flow as the Python repair: a guess, then bisection)
+    # (the same control flow as the Python repair: a guess, then bisection; on a wide
+    # piling the guess or the known prefix, then in the first band galloping up by the
+    # relaxation's half-width, so that a refuted probe lies within it of the refuted
+    # draw, each feasible probe shown by the witness)
     probe = -1
-    if k >= 0 and k + 1 > lo:
+    wide = half > 0
+    if wide:
+        lo = max(lo, k)
+        probe = lo + 1
+    elif k >= 0 and k + 1 > lo:
         lo = k
         probe = lo + 1
     for step in range(2 * W + 4):
         if probe < 0:
-            if hi - lo > 1:
+            if wide and depth == 2 and loaded < 0 and hi == end and hi - lo > 1:
+                probe = min(lo + max(int(half), 1), hi)
+            elif hi - lo > 1:
                 probe = (lo + hi) // 2
             elif loaded != hi:
                 probe = hi
             else:
                 break
-        st, c, _ = window_test(lat, tab, z, depth, out5, vis, probe, tol, max_iter, rel_tol, half)
+        if wide:
+            st, c = _local_test(lat, win, tab, z, depth, out, vis, probe, lp)
+        else:
+            st, c, _ = window_test(lat, tab, z, depth, out5, vis, probe, tol, max_iter, rel_tol, half)
         tests += 1
-        if st == 3:  # RELAXED: the local relaxation has a point; a witness of the whole window, or HiGHS
-            st = 0 if (depth == 2 and z + 2 < mask.shape[0] and prefix_witnessed(lat, win, vis, z, out, probe)) else 2
         if st == 2:  # UNDECIDED
             return REPAIR_UNDECIDED, 0, 0.0, 0.0, tests
         if st == 1:  # refuted, verified
@@ -1035,6 +1045,25 @@ def repair_kernel(lat, win, tab, start, direction, z, k_lo, out, lp):
     kb = hi - 1
     status, a, b = segment_cut(lat, tab, chk, z, vis[kb], out, rel_tol)
     return status, kb, a, b, tests
+
+
+@numba.njit(cache=True)
+def _local_test(lat, win, tab, z, depth, out, vis, k, lp):
+    """A repair window test on a wide piling: ``(status, check)`` with status 0 (a point), 1 (refuted, verified) or 2 (undecided).
+
+    The local relaxation of half-width ``lp[4]`` (:func:`granlp._kernels.exact_window.window_test`);
+    when it has a point, the constructive witness of the prefix (band 2,
+    :func:`prefix_witnessed`), then the relaxation of twice the half-width; a
+    point of a relaxation alone decides nothing (undecided: HiGHS).
+    """
+    tol, max_iter, rel_tol, _, half = lp
+    out5 = (out[0], out[1], out[2], out[3], out[4])
+    st, c, _ = window_test(lat, tab, z, depth, out5, vis, k, tol, max_iter, rel_tol, half)
+    if st == 3 and depth == 2 and z + 2 < lat.mask.shape[0] and prefix_witnessed(lat, win, vis, z, out, k):
+        return 0, c
+    if st == 3:
+        st, c, _ = window_test(lat, tab, z, depth, out5, vis, k, tol, max_iter, rel_tol, 2.0 * half)
+    return (2 if st == 3 else st), c
 
 
 #: Why :func:`repair_loop` returned: the network is drawn; a dead end its compiled
@@ -1063,11 +1092,15 @@ def repair_loop(lat, win, tab, start, direction, rng, state, out, effort, counts
     lat, win, start, direction, rng, out, effort
         As :func:`window_kernel`.
     tab : granlp._kernels.exact_window.Tables
-    state : numpy.ndarray of float, shape (10,)
+    state : numpy.ndarray of float, shape (12,)
         ``(z, k, lo, hi, proven)``: where drawing resumes (layer, visiting position,
         the override of that draw's interval) and the proven prefix; updated; then,
         for the dead end returned, the outcome of its compiled repair
-        ``(status, kb, lo, hi, tests)`` of :func:`repair_kernel` (status -1: none tried).
+        ``(status, kb, lo, hi, tests)`` of :func:`repair_kernel` (status -1: none
+        tried); last, on a wide piling (``half > 0``), the dead-end layer and the
+        draw of the last repair of the band just above it (-1: none): while the next
+        dead end is at the same layer the draws before that one are unchanged, so
+        its prefix has a point of the same window and the next repair starts there.
     counts : numpy.ndarray of int64, shape (len(LOOP_FIELDS),)
         Accumulates :data:`LOOP_FIELDS`.
     records : (numpy.ndarray of float, shape (n, 6), numpy.ndarray of int64, shape (depth + 2,))
@@ -1108,6 +1141,8 @@ def repair_loop(lat, win, tab, start, direction, rng, state, out, effort, counts
             first += layer_order(lat.mask, zz, start, direction, order)
         n = layer_order(lat.mask, zt, start, direction, order)
         lo = max(first, proven)
+        if half > 0 and int(state[10]) == z:
+            lo = max(lo, int(state[11]))  # (the prefix before the last repaired draw of this band)
         if first + n <= lo:
             return LOOP_DEAD_END
         st, kb, c_lo, c_hi, tests = repair_kernel(lat, win, tab, start, direction, zt, lo - first, out,
@@ -1135,6 +1170,9 @@ def repair_loop(lat, win, tab, start, direction, rng, state, out, effort, counts
         if zt == z - 1:
             counts[4] += tests
             counts[5] += 1 if z + 1 < D else 0
+            state[10], state[11] = z, first + kb
+        else:
+            state[10] = -1.0
         per[z] += 1
         counts[1] += 1
         counts[2] += 1

@@ -780,7 +780,7 @@ class ExactSampler(IndependentSampler):
         if eff["lp_whole"] + eff["lp_undecided"] > self._whole_lps_at + self.max_whole_lps:
             raise _Restart("whole-network LP budget exhausted")
 
-    def _repair(self, z, proven, orders, cum, start, direction, arrays, eff, known=None):
+    def _repair(self, z, proven, orders, cum, start, direction, arrays, eff, known=None, memo=None):
         """At a dead end of layer ``z``: a draw just above refuted by a window LP alone, and what is left of its interval.
 
         For a band layer ``zt = z - 1`` (then ``z - 2``, ``repair_layers`` in all), the
@@ -796,7 +796,10 @@ class ExactSampler(IndependentSampler):
         done in one compiled call (:func:`granlp.samplers._propagate.repair_kernel`;
         ``known``: its outcome at this dead end when the compiled drawing loop has
         already made it), and each window test of the other bands by the compiled
-        LP first (:meth:`_fast_window`), HiGHS when that is undecided.
+        LP first (:meth:`_fast_window`), HiGHS when that is undecided.  On a wide
+        piling ``memo = (z, b)``: the last repair was of draw ``b`` at a dead end of
+        this same layer, so the prefix before it, unchanged since, has a point of
+        the same window; the first band's search starts there.
 
         Returns
         -------
@@ -808,6 +811,8 @@ class ExactSampler(IndependentSampler):
         for zt in range(z - 1, max(z - 1 - self.repair_layers, -1), -1):
             first, end = int(cum[zt]), int(cum[zt + 1])
             lo = max(first, proven)
+            if zt == z - 1 and memo is not None and memo[0] == z and self._local_half() > 0:
+                lo = max(lo, int(memo[1]))
             if end <= lo:
                 return None
             fast = self._use_fast() and zt == z - 1
@@ -864,8 +869,16 @@ class ExactSampler(IndependentSampler):
                         hi, loaded = lo + 1, lo + 1
                     else:
                         lo += 1
+                elif self._local_half() > 0 and lo + 1 < hi:
+                    # (wide: the known prefix's next draw first, as the compiled repair does)
+                    if refuted(lo + 1):
+                        hi, loaded = lo + 1, lo + 1
+                    else:
+                        lo += 1
+            step = max(int(self._local_half()), 1) if zt == z - 1 else 1
             while hi - lo > 1:
-                m = (lo + hi) // 2
+                # (wide: galloping up until a prefix is refuted, then bisection, as the compiled repair)
+                m = min(lo + step, hi) if (step > 1 and loaded is None and hi == end) else (lo + hi) // 2
                 if refuted(m):
                     hi, loaded = m, m
                 else:
@@ -1051,7 +1064,8 @@ class ExactSampler(IndependentSampler):
                     orders, cum = self._orders(start, direction)
                 here = int(per[z])
                 known = loop.pop("known", None) if loop is not None else None
-                rep = (self._repair(z, proven, orders, cum, start, direction, arrays, eff, known)
+                memo = loop.pop("memo", None) if loop is not None else None
+                rep = (self._repair(z, proven, orders, cum, start, direction, arrays, eff, known, memo)
                        if 0 < z and here < self.max_repairs else None)
                 if rep is not None:
                     # a draw refuted by a window's verified certificate, and the segment of its
@@ -1059,6 +1073,8 @@ class ExactSampler(IndependentSampler):
                     b, lo, hi = rep
                     per[z] = here + 1
                     zb, kb = self._position(cum, b)
+                    if loop is not None and zb == z - 1:
+                        loop["memo"] = (z, b)
                     eff["repairs"] += 1
                     eff["rejections"] += 1
                     eff["discarded_layers"] += z - zb
@@ -1140,7 +1156,8 @@ class ExactSampler(IndependentSampler):
         The loop's repairs are added to the effort record and to ``rejected``,
         ``repaired`` as the Python loop adds its own.
         """
-        state = np.array([z, rk, ovr[0], ovr[1], proven, -1, 0, 0, 0, 0], dtype=float)
+        memo = loop.get("memo") or (-1, 0)
+        state = np.array([z, rk, ovr[0], ovr[1], proven, -1, 0, 0, 0, 0, memo[0], memo[1]], dtype=float)
         counts = loop["counts"]
         counts[:] = 0
         limits = (int(self.max_repairs), int(self.max_fallbacks - (eff["rejections"] - self._rejections_at)), 1e-9,
@@ -1159,6 +1176,7 @@ class ExactSampler(IndependentSampler):
             raise _Restart("rejection budget exhausted")
         loop["known"] = None if state[5] < 0 else (int(state[5]), int(state[6]), float(state[7]), float(state[8]),
                                                    int(state[9]))
+        loop["memo"] = (int(state[10]), int(state[11])) if state[10] >= 0 else None
         return int(state[0]), (OK if code == LOOP_DONE else DEAD_END)
 
     def complete(self, net, start, direction, t, seed=None):
