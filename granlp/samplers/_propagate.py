@@ -1063,6 +1063,8 @@ def _local_test(lat, win, tab, z, depth, out, vis, k, lp):
         return 0, c
     if st == 3:
         st, c, _ = window_test(lat, tab, z, depth, out5, vis, k, tol, max_iter, rel_tol, 2.0 * half)
+    if st == 3:
+        st, c, _ = window_test(lat, tab, z, depth, out5, vis, k, tol, max_iter, rel_tol, 0.0)
     return (2 if st == 3 else st), c
 
 
