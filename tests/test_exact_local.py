@@ -173,3 +173,32 @@ def test_wide_repairs_reject_only_draws_outside_I_and_keep_I_in_the_new_interval
             if checked == 5:
                 return
     assert checked >= 3, f"only {checked} repairs with a final prefix in the seeded networks ({fast} compiled tests)"
+
+
+def test_wide_compiled_loop_draws_the_python_loops_networks():
+    # the compiled loop (relaxations, witness, galloping, the last repaired draw of a dead
+    # end remembered) against the Python loop with the same repairs: the same networks
+    pb = gl.Problem.create(gl.slab(30, 24, lid=100.0), 0.2)
+    fast = ExactSampler(pb)
+    slow = ExactSampler(pb)
+    slow._repair_loop_start = lambda arrays, per: None
+    a = fast.run(4, seed=7)
+    b = slow.run(4, seed=7)
+    assert int(np.sum(a.effort["repairs"])) >= 2
+    for key in ("q1", "q2", "s1", "s2"):
+        assert np.array_equal(np.asarray(getattr(a, key)), np.asarray(getattr(b, key)))
+    for key in a.effort:
+        if key != "lp_seconds":
+            assert np.array_equal(a.effort[key], b.effort[key]), key
+
+
+def test_a_wide_network_depends_on_its_seed_only():
+    pb = gl.Problem.create(gl.slab(30, 24, lid=100.0), 0.2)
+    kids = np.random.SeedSequence(7).spawn(4)
+    one = ExactSampler(pb)
+    in_turn = [one.draw(k) for k in kids]
+    assert sum(int(n.effort["repairs"][0]) for n in in_turn) > 0, "no repair: the test would prove nothing"
+    for k, net in zip(kids[1:], in_turn[1:]):
+        alone = ExactSampler(pb).draw(k)
+        for f in ("q1", "q2", "s1", "s2"):
+            assert np.array_equal(getattr(net, f), getattr(alone, f)), f

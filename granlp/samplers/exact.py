@@ -915,9 +915,22 @@ class ExactSampler(IndependentSampler):
             vis = self._fast_orders[z] = np.asarray(order, dtype=np.int64)
         eff["repair_fast"] += 1
         ok = self._fast.test(z, arrays, vis, k, depth)
-        if ok is None and self._fast.relaxed and depth == 2 and z + 2 < self.problem.shape[0]:
-            # a local relaxation with a point: a witness of the prefix decides it, or HiGHS
-            ok = True if prefix_witnessed(self._lat, self._win, vis, z, tuple(arrays), k) else None
+        if ok is None and self._fast.relaxed:
+            # a local relaxation with a point: a witness of the prefix, the relaxation twice as
+            # wide, the whole window (the steps of the compiled repair's _local_test), or HiGHS
+            if depth == 2 and z + 2 < self.problem.shape[0] and prefix_witnessed(self._lat, self._win, vis, z,
+                                                                                 tuple(arrays), k):
+                ok = True
+            else:
+                half = self._fast.half
+                try:
+                    for h in (2.0 * half, 0.0):
+                        self._fast.half = h
+                        ok = self._fast.test(z, arrays, vis, k, depth)
+                        if not (ok is None and self._fast.relaxed):
+                            break
+                finally:
+                    self._fast.half = half
         if ok is None:
             eff["repair_fast_undecided"] += 1
         return ok
@@ -1047,6 +1060,7 @@ class ExactSampler(IndependentSampler):
         per = np.zeros(D + 1, dtype=np.int64)  # window repairs per dead-end layer (and the compiled loop's count)
         repaired = []
         loop = self._repair_loop_start(arrays, per)
+        memo = None  # (wide pilings) the dead-end layer and the draw of the last repair of its first band
         z, rk = self._position(cum, proven) if t0 else (0, 0)
         ovr = (-math.inf, math.inf)
         try:
@@ -1064,7 +1078,8 @@ class ExactSampler(IndependentSampler):
                     orders, cum = self._orders(start, direction)
                 here = int(per[z])
                 known = loop.pop("known", None) if loop is not None else None
-                memo = loop.pop("memo", None) if loop is not None else None
+                if loop is not None:
+                    memo = loop.pop("memo", None)
                 rep = (self._repair(z, proven, orders, cum, start, direction, arrays, eff, known, memo)
                        if 0 < z and here < self.max_repairs else None)
                 if rep is not None:
@@ -1073,8 +1088,9 @@ class ExactSampler(IndependentSampler):
                     b, lo, hi = rep
                     per[z] = here + 1
                     zb, kb = self._position(cum, b)
-                    if loop is not None and zb == z - 1:
-                        loop["memo"] = (z, b)
+                    memo = (z, b) if zb == z - 1 else None
+                    if loop is not None:
+                        loop["memo"] = memo
                     eff["repairs"] += 1
                     eff["rejections"] += 1
                     eff["discarded_layers"] += z - zb
@@ -1083,6 +1099,7 @@ class ExactSampler(IndependentSampler):
                     repaired.append((*rejected[-1], lo, hi))
                     z, rk, ovr = zb, kb, (lo, hi)
                     continue
+                memo = None
                 if z > 0:
                     eff["repair_handovers"] += 1
                 b, w = self._first_outside(proven, int(cum[z]), w_proven, orders, cum, start, direction, aux,
