@@ -202,3 +202,21 @@ def test_a_wide_network_depends_on_its_seed_only():
         alone = ExactSampler(pb).draw(k)
         for f in ("q1", "q2", "s1", "s2"):
             assert np.array_equal(getattr(net, f), getattr(alone, f)), f
+
+
+def test_wide_loops_agree_where_the_compiled_window_leaves_windows_to_highs():
+    # a 50 x 100 network whose dead ends meet windows that neither relaxation decides
+    # (the band one layer higher goes to HiGHS): the compiled loop and the Python loop
+    # still draw the same network with the same repairs and HiGHS solves
+    pb = gl.Problem.create(gl.slab(50, 100), 0.2)
+    kid = np.random.SeedSequence(2024).spawn(1)[0]
+    fast = ExactSampler(pb)
+    slow = ExactSampler(pb)
+    slow._repair_loop_start = lambda arrays, per: None
+    a, b = fast.draw(kid), slow.draw(kid)
+    assert int(a.effort["repair_fast_undecided"][0]) > 0 and int(a.effort["lp_calls"][0]) > 0
+    for key in ("q1", "q2", "s1", "s2"):
+        assert np.array_equal(getattr(a, key), getattr(b, key))
+    for key in ("repairs", "rejections", "lp_calls", "repair_fast_undecided", "membership_tests"):
+        assert np.array_equal(a.effort[key], b.effort[key]), key
+    assert [r[:4] for r in fast.last_repairs] == [r[:4] for r in slow.last_repairs]
