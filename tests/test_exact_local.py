@@ -22,13 +22,13 @@ import pytest
 import granlp as gl
 from granlp._kernels.exact_window import (INFEASIBLE, CompiledWindow, farkas_check, farkas_lp, local_rows,
                                           rows_multipliers, window_rows)
-from granlp.equations import vertex_split
 from granlp.lp.backends.highs import HighsWindow
 from granlp.samplers._propagate import prefix_witnessed
 from granlp.samplers.exact import ExactSampler
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from exact_reference import whole_interval  # noqa: E402
+from exact_reference import (assert_seed_alone, check_repairs, compiled_and_python_loops, final_repairs,  # noqa: E402
+                             fix_near_ends, highs_window_of)
 
 HALF = 4.0
 
@@ -56,12 +56,7 @@ def _wide_windows(n, seed, width=40, depth=24):
         order = np.array([(j0 + step * j) % W for j in range(W)], dtype=np.int64)
         k = int(rng.integers(1, W + 1))
         if rng.random() < 0.7:
-            for i in order[max(k - 3, 0):k]:
-                Sigma, v1, v2, kap, lo, hi = s._own_box(a, i, arrays)
-                u = rng.random() ** 6
-                pv = lo + (hi - lo) * (u if rng.random() < 0.5 else 1.0 - u)
-                x1, x2 = vertex_split.py_func(Sigma, pv)
-                q1[a, i], q2[a, i], s1[a, i], s2[a, i], p[a, i] = v1, v2, x1, x2, pv
+            fix_near_ends(s, a, order[max(k - 3, 0):k], arrays, rng, 6)
         out.append((a, order, k, arrays))
     return s, out
 
@@ -101,12 +96,7 @@ def _relaxation_refutation(seed=4):
         lam = np.zeros(h.size)
         lam[rowmap] = lam2
         y = rows_multipliers(s._lat, tab, a, 2, lam, gam, bead, vid)
-        win = HighsWindow(s._form, 2)
-        win.load(a, arrays[:4], order[:k])
-        ka, k0, k1 = win._span(a)
-        fixed = win._state[5][ka:k1].copy()
-        F = s._form
-        vals = np.stack([np.asarray(x)[F.bead_z[ka:k1], F.bead_i[ka:k1]] for x in arrays[:4]], axis=1)
+        win, (ka, k0, k1), fixed, vals = highs_window_of(s, a, order, k, arrays)
         return s, win, tab, (gi, gv, h, lam), (ka, k0, k1), y, fixed, vals
     raise AssertionError("no window refuted by its relaxation among the cases")
 
@@ -156,52 +146,21 @@ def test_wide_repairs_reject_only_draws_outside_I_and_keep_I_in_the_new_interval
         net = s.draw(ss)
         fast += int(net.effort["repair_fast"][0])
         start, direction = ExactSampler.visiting_order(ss, D, W)
-        rej = s.last_rejections
-        for r in s.last_repairs:
-            j = rej.index(tuple(r[:4]))
-            if any(later[0] < r[0] for later in rej[j + 1:]):
-                continue  # (its prefix is not the final network's)
-            t, z, i, x, lo, hi = r
-            L, U = whole_interval(pb, s, net, start, direction, t)
-            width = U - L
-            assert width > 0
-            assert x < L - 1e-6 * width or x > U + 1e-6 * width, (x, L, U)
-            assert lo <= L + 1e-7 * width and U - 1e-7 * width <= hi, (lo, hi, L, U)
-            p = net.s1[0][z, i] - net.s2[0][z, i]
-            assert L - 1e-7 * width <= p <= U + 1e-7 * width
-            checked += 1
-            if checked == 5:
-                return
+        checked += check_repairs(pb, s, net, start, direction, final_repairs(s)[:5 - checked])
+        if checked == 5:
+            return
     assert checked >= 3, f"only {checked} repairs with a final prefix in the seeded networks ({fast} compiled tests)"
 
 
 def test_wide_compiled_loop_draws_the_python_loops_networks():
     # the compiled loop (relaxations, witness, galloping, the last repaired draw of a dead
     # end remembered) against the Python loop with the same repairs: the same networks
-    pb = gl.Problem.create(gl.slab(30, 24, lid=100.0), 0.2)
-    fast = ExactSampler(pb)
-    slow = ExactSampler(pb)
-    slow._repair_loop_start = lambda arrays, per: None
-    a = fast.run(4, seed=7)
-    b = slow.run(4, seed=7)
-    assert int(np.sum(a.effort["repairs"])) >= 2
-    for key in ("q1", "q2", "s1", "s2"):
-        assert np.array_equal(np.asarray(getattr(a, key)), np.asarray(getattr(b, key)))
-    for key in a.effort:
-        if key != "lp_seconds":
-            assert np.array_equal(a.effort[key], b.effort[key]), key
+    compiled_and_python_loops(gl.Problem.create(gl.slab(30, 24, lid=100.0), 0.2), 4, 7)
 
 
 def test_a_wide_network_depends_on_its_seed_only():
     pb = gl.Problem.create(gl.slab(30, 24, lid=100.0), 0.2)
-    kids = np.random.SeedSequence(7).spawn(4)
-    one = ExactSampler(pb)
-    in_turn = [one.draw(k) for k in kids]
-    assert sum(int(n.effort["repairs"][0]) for n in in_turn) > 0, "no repair: the test would prove nothing"
-    for k, net in zip(kids[1:], in_turn[1:]):
-        alone = ExactSampler(pb).draw(k)
-        for f in ("q1", "q2", "s1", "s2"):
-            assert np.array_equal(getattr(net, f), getattr(alone, f)), f
+    assert_seed_alone(pb, np.random.SeedSequence(7).spawn(4))
 
 
 def test_wide_loops_agree_where_the_compiled_window_leaves_windows_to_highs():

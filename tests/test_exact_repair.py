@@ -21,7 +21,7 @@ import granlp as gl
 from granlp.samplers.exact import ExactSampler
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from exact_reference import whole_interval  # noqa: E402
+from exact_reference import assert_seed_alone, check_repairs, final_repairs  # noqa: E402
 
 #: Pilings whose seeded networks (mu = 0.2) meet repaired dead ends; a lid puts the top
 #: layers near the load of a deep layer, where the window's dead ends occur.
@@ -29,17 +29,6 @@ CASES = {
     "regular": dict(width=15, depth=30, lid=100.0),
     "disordered": dict(width=6, depth=24, lid=50.0, disorder=10.0, disorder_seed=1),
 }
-
-
-def _final_repairs(s):
-    """The repairs whose prefix is the final network's (no later rejection before them)."""
-    rej = s.last_rejections
-    out = []
-    for r in s.last_repairs:
-        j = rej.index(tuple(r[:4]))
-        if all(later[0] >= r[0] for later in rej[j + 1:]):
-            out.append(r)
-    return out
 
 
 @pytest.mark.parametrize("piling", sorted(CASES))
@@ -53,20 +42,10 @@ def test_repair_rejects_only_draws_outside_I_and_keeps_I_in_the_new_interval(pil
         eff = {k: int(v[0]) for k, v in net.effort.items() if k != "lp_seconds"}
         assert eff["repairs"] == len(s.last_repairs) <= eff["rejections"]
         start, direction = ExactSampler.visiting_order(ss, D, W)
-        for t, z, i, x, lo, hi in _final_repairs(s):
-            L, U = whole_interval(pb, s, net, start, direction, t)
-            width = U - L
-            assert width > 0
-            # the rejected value is outside I (far beyond LP round-off) ...
-            assert x < L - 1e-6 * width or x > U + 1e-6 * width, (x, L, U)
-            # ... and the interval it is redrawn from contains I
-            assert lo <= L + 1e-7 * width and U - 1e-7 * width <= hi, (lo, hi, L, U)
-            # and the value finally kept is inside I
-            p = net.s1[0][z, i] - net.s2[0][z, i]
-            assert L - 1e-7 * width <= p <= U + 1e-7 * width
-            checked += 1
-            if checked == 5:
-                return
+        # each rejected value outside I, its new interval containing I, the kept value inside I
+        checked += check_repairs(pb, s, net, start, direction, final_repairs(s)[:5 - checked])
+        if checked == 5:
+            return
     assert checked >= 3, f"only {checked} repairs with a final prefix in the seeded networks"
 
 
@@ -76,11 +55,4 @@ def test_a_network_depends_on_its_seed_only_not_on_the_draws_before(piling):
     # network must not change the next one (the same seed, the same network, whatever
     # the sampler, a worker process, drew before)
     pb = gl.Problem.create(gl.slab(**CASES[piling]), 0.2)
-    kids = np.random.SeedSequence(21).spawn(6)
-    one = ExactSampler(pb)
-    in_turn = [one.draw(k) for k in kids]
-    assert sum(int(n.effort["repairs"][0]) for n in in_turn) > 0, "no repair: the test would prove nothing"
-    for k, net in zip(kids[1:], in_turn[1:]):
-        alone = ExactSampler(pb).draw(k)
-        for f in ("q1", "q2", "s1", "s2"):
-            assert np.array_equal(getattr(net, f), getattr(alone, f)), f
+    assert_seed_alone(pb, np.random.SeedSequence(21).spawn(6))

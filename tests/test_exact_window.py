@@ -9,6 +9,9 @@ its certificates, mapped to granlp's equilibrium rows, must pass the Python chec
 check, and a tampered certificate must be rejected.
 """
 
+import pathlib
+import sys
+
 import numpy as np
 import pytest
 
@@ -18,6 +21,9 @@ from granlp._kernels.exact_window import (FEASIBLE, INFEASIBLE, CompiledWindow, 
 from granlp.equations import vertex_split
 from granlp.lp.backends.highs import HighsWindow
 from granlp.samplers.exact import ExactSampler
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from exact_reference import compiled_and_python_loops, fix_near_ends, highs_window_of  # noqa: E402
 
 PILINGS = {
     "slab": lambda: gl.slab(15, 30, lid=100.0),
@@ -52,12 +58,7 @@ def _windows(piling, n, seed):
         order = np.array([cols[(j0 + step * j) % cols.size] for j in range(cols.size)], dtype=np.int64)
         k = int(rng.integers(0, cols.size + 1))
         if rng.random() < 0.6:
-            for i in order[:k]:
-                Sigma, v1, v2, kap, lo, hi = s._own_box(a, i, arrays)
-                u = rng.random() ** 3
-                pv = lo + (hi - lo) * (u if rng.random() < 0.5 else 1.0 - u)
-                x1, x2 = vertex_split.py_func(Sigma, pv)
-                q1[a, i], q2[a, i], s1[a, i], s2[a, i], p[a, i] = v1, v2, x1, x2, pv
+            fix_near_ends(s, a, order[:k], arrays, rng, 3)
         out.append((a, order, k, arrays))
     return s, out
 
@@ -93,12 +94,7 @@ def _infeasible(piling, seed=4):
         if st != INFEASIBLE:
             continue
         y = rows_multipliers(s._lat, tab, a, 2, lam, gam, bead, vid)
-        win = HighsWindow(s._form, 2)
-        win.load(a, arrays[:4], order[:k])
-        ka, k0, k1 = win._span(a)
-        fixed = win._state[5][ka:k1].copy()
-        F = s._form
-        vals = np.stack([np.asarray(x)[F.bead_z[ka:k1], F.bead_i[ka:k1]] for x in arrays[:4]], axis=1)
+        win, (ka, k0, k1), fixed, vals = highs_window_of(s, a, order, k, arrays)
         return s, win, tab, (ka, k0, k1), y, fixed, vals
     raise AssertionError("no infeasible window among the cases")
 
@@ -167,16 +163,5 @@ def test_recheck_of_the_compiled_certificate_is_affine_in_the_drawn_value():
 def test_the_compiled_drawing_loop_draws_the_python_loops_networks():
     # the compiled loop (window kernel and compiled repairs, one call) against the Python
     # loop with the same repairs: the same random stream and decisions, so the same networks
-    pb = gl.Problem.create(gl.slab(15, 30, lid=100.0), 0.2)
-    fast = ExactSampler(pb)
-    slow = ExactSampler(pb)
-    slow._repair_loop_start = lambda arrays, per: None
-    a = fast.run(4, seed=21)
-    b = slow.run(4, seed=21)
-    assert int(np.sum(a.effort["repairs"])) >= 2
-    for key in ("q1", "q2", "s1", "s2"):
-        assert np.array_equal(np.asarray(getattr(a, key)), np.asarray(getattr(b, key)))
-    for key in a.effort:
-        if key != "lp_seconds":
-            assert np.array_equal(a.effort[key], b.effort[key]), key
+    fast, slow = compiled_and_python_loops(gl.Problem.create(gl.slab(15, 30, lid=100.0), 0.2), 4, 21)
     assert [r[:4] for r in fast.last_repairs] == [r[:4] for r in slow.last_repairs]
