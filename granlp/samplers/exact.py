@@ -1386,8 +1386,8 @@ class ExactRejection:
         again from its first layer, the random stream going on (``effort["restarts"]``;
         after ``max_restarts``, :class:`~granlp.BuilderStalledError`).  The budgets
         are counts, so a network still depends on its seed alone.  Such a history has
-        reached a sliver of the polytope thinner than the solvers' tolerance (2 of the
-        first 1984 networks of 15 x 2000 at mu = 0.2, none of 10,000 of 15 x 1000 at
+        reached a sliver of the polytope thinner than the solvers' tolerance (26 of
+        10,000 networks of 15 x 2000 at mu = 0.2, none of 10,000 of 15 x 1000 at
         mu = 0.4; docs/exact.md); drawing it again
         conditions the measure on not reaching one, a change of at most the
         restart rate in total variation, which the effort record counts.
