@@ -993,7 +993,7 @@ class CompiledWindow:
         self.check = None
         self._state = None
 
-    def test(self, a, out, order, k, depth=2):
+    def test(self, a, out, order, k, depth=2, half=None):
         """Whether rows ``a .. a + depth`` have a point, layer ``a - 1`` and ``k`` beads of layer ``a`` fixed.
 
         Parameters
@@ -1006,6 +1006,9 @@ class CompiledWindow:
         k : int
         depth : int
             Layers of rows below ``a`` (2 or 3; clipped at the bottom).
+        half : float, optional
+            Half-width of the local relaxation for this test (default :attr:`half`;
+            0: the whole window).
 
         Returns
         -------
@@ -1019,7 +1022,7 @@ class CompiledWindow:
         self.certificate = None
         out = tuple(out[:5])
         st, chk, _ = window_test(self.lat, self.tab, int(a), int(depth), out, order, int(k), self.tol,
-                                 self.max_iter, self.rel_tol, self.half)
+                                 self.max_iter, self.rel_tol, self.half if half is None else float(half))
         self.relaxed = st == RELAXED
         if st == FEASIBLE:
             return True

@@ -759,16 +759,16 @@ class ExactSampler(IndependentSampler):
         from ..check import check as run_check
         from ..network import Networks
 
+        def verified(work):
+            return run_check(Networks(self.problem, *work[:4], sampler="exact")).ok
+
+        D = self.problem.shape[0]
         work = [np.array(a, dtype=float) for a in forces]
         work.append(work[2] - work[3])
-        for attempt in range(2):
-            if attempt:
-                zf, _ = transplant(self._lat, *work, work[4], zt, self.problem.shape[0], keep, 0.0, 1e-6)
-                if zf < self.problem.shape[0]:
-                    return None
-            if run_check(Networks(self.problem, *work[:4], sampler="exact")).ok:
-                return work
-        return None
+        if verified(work):
+            return work
+        zf, _ = transplant(self._lat, *work, work[4], zt, D, keep, 0.0, 1e-6)
+        return work if zf == D and verified(work) else None
 
     def _rejection_budget(self, eff):
         """Abandon the attempt (:class:`_Restart`) once its rejections exceed ``max_fallbacks``."""
@@ -922,15 +922,10 @@ class ExactSampler(IndependentSampler):
                                                                                  tuple(arrays), k):
                 ok = True
             else:
-                half = self._fast.half
-                try:
-                    for h in (2.0 * half, 0.0):
-                        self._fast.half = h
-                        ok = self._fast.test(z, arrays, vis, k, depth)
-                        if not (ok is None and self._fast.relaxed):
-                            break
-                finally:
-                    self._fast.half = half
+                for h in (2.0 * self._fast.half, 0.0):
+                    ok = self._fast.test(z, arrays, vis, k, depth, half=h)
+                    if not (ok is None and self._fast.relaxed):
+                        break
         if ok is None:
             eff["repair_fast_undecided"] += 1
         return ok
