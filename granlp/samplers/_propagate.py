@@ -1138,9 +1138,7 @@ def repair_loop(lat, win, tab, start, direction, rng, state, out, effort, counts
         if z == 0 or per[z] >= max_repairs:
             return LOOP_DEAD_END
         zt = z - 1
-        first = 0
-        for zz in range(zt):
-            first += layer_order(lat.mask, zz, start, direction, order)
+        first = tab.first[zt]  # (the beads of the layers above zt: beads are numbered layer by layer)
         n = layer_order(lat.mask, zt, start, direction, order)
         lo = max(first, proven)
         if half > 0 and int(state[10]) == z:
