@@ -25,13 +25,14 @@ Study (``--study``): on seeded ensembles,
 History (``--history``): along networks drawn by the propagation sampler, how often
 the exact window-(K+1) interval (LP) is tighter than the window-K one, K = 1, 2, 3.
 
-    python scripts/bench_exact.py [--networks 5] [--mu 0.1 0.2 0.4 0.6] [--baseline /path/to/other/granlp]
+    python scripts/bench_exact.py [--networks 40] [--repeat 3] [--mu 0.1 0.2 0.4 0.6] [--baseline /path/to/other/granlp]
     python scripts/bench_exact.py --fallbacks [--networks 20] [--mu 0.2 0.4 0.6]
     python scripts/bench_exact.py --study [--study-networks 100]
     python scripts/bench_exact.py --history [--history-networks 3]
 """
 
 import argparse
+import math
 import time
 
 import numpy as np
@@ -52,14 +53,26 @@ SIZES = (("15x1000", 15, 1000), ("50x100", 50, 100))
 
 
 def _verified_seconds(sampler, count, seed):
-    """CPU seconds per verified network of ``sampler.run`` (checker included), and the networks.
+    """CPU seconds per verified network (checker included), one per network, and the networks.
 
     Process CPU time, not wall time: every solver runs on one thread, and on a shared
-    machine the wall time mostly measures the other jobs.
+    machine the wall time mostly measures the other jobs.  Network ``k`` is child ``k``
+    of ``SeedSequence(seed)`` (:meth:`~granlp.samplers.base.IndependentSampler.sample`),
+    so both samplers of a row get the same seeds.
     """
+    times, nets = [], []
     t0 = time.process_time()
-    nets = sampler.run(count, seed=seed)
-    return (time.process_time() - t0) / count, nets
+    for net in sampler.sample(count, seed):
+        t1 = time.process_time()
+        times.append(t1 - t0)
+        nets.append(net)
+        t0 = t1
+    return np.array(times), gl.Networks.concatenate(nets)
+
+
+def _mean_se(t):
+    """Mean of per-network seconds and its standard error (``nan`` for one network)."""
+    return float(np.mean(t)), (float(np.std(t, ddof=1) / np.sqrt(t.size)) if t.size > 1 else math.nan)
 
 
 def table_row(width, depth, mu, n_exact, n_faithful, seed):
@@ -72,7 +85,10 @@ def table_row(width, depth, mu, n_exact, n_faithful, seed):
         tf, _ = _verified_seconds(gl.SequentialBuilder(pb), n_faithful, seed)
         te, nets = _verified_seconds(ExactSampler(pb), n_exact, seed)
     e = nets.effort
-    return {"faithful": tf, "exact": te, "dead_ends": float(np.mean(e["dead_ends"])),
+    (mf, sf), (me, se) = _mean_se(tf), _mean_se(te)
+    return {"faithful": mf, "exact": me, "faithful_se": sf, "exact_se": se,
+            "exact_median": float(np.median(te)), "exact_max_share": float(np.max(te) / np.sum(te)),
+            "dead_ends": float(np.mean(e["dead_ends"])),
             "membership_tests": float(np.mean(e.get("membership_tests", [0]))),
             "lp_calls": float(np.mean(e["lp_calls"])), "lp_whole": float(np.mean(e.get("lp_whole", [0]))),
             "repairs": float(np.mean(e.get("repairs", [0]))), "handovers": float(np.mean(e.get("repair_handovers", [0]))),
@@ -86,6 +102,8 @@ def _warm():
     ExactSampler(warm).run(1, seed=0)
     ExactSampler(gl.Problem.create(gl.slab(15, 30, lid=100.0), 0.2)).run(3, seed=21)  # meets repaired dead ends
     ExactSampler(gl.Problem.create(gl.slab(30, 24, lid=100.0), 0.2)).run(3, seed=7)  # wide: the local relaxation
+    # wide, windows left to the Python repair and HiGHS: the compiled window called from Python
+    ExactSampler(gl.Problem.create(gl.slab(50, 100), 0.2)).draw(np.random.SeedSequence(2024).spawn(1)[0])
 
 
 def _baseline_rows(path, args, name, mu):
@@ -106,32 +124,53 @@ def _baseline_rows(path, args, name, mu):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def _best(rows):
+    """The best of repeated rows: the least mean seconds of each sampler (with their spread), the counts of the last."""
+    best = dict(rows[-1])
+    for key in ("faithful", "exact"):
+        r = min(rows, key=lambda x: x[key])
+        for k in r:
+            if k.startswith(key):
+                best[k] = r[k]
+    return best
+
+
+def _ratio(r):
+    """Exact over faithful seconds per network, and its standard error from the two means' spreads."""
+    q = r["exact"] / r["faithful"]
+    return q, q * math.hypot(r["exact_se"] / r["exact"], r["faithful_se"] / r["faithful"])
+
+
 def speed(args):
     """The table: exact vs faithful seconds per verified network, dead ends and membership tests per network."""
     _warm()
     base = f", baseline {args.baseline} in a subprocess, interleaved" if args.baseline else ""
     print(f"CPU seconds per verified network (sampler.run, shared checker included), one process{base}; "
-          f"{args.networks} exact and {args.faithful_networks} faithful networks per row, best of {args.repeat}")
-    head = (f"{'size':>8} {'mu':>4} {'faithful':>9} {'exact':>9} {'ratio':>7} {'dead ends':>10} {'repairs':>8} "
+          f"{args.networks} exact and {args.faithful_networks} faithful networks per row (the same seeds), "
+          f"best of {args.repeat}; +- one standard error of the mean over the row's networks; 'max share': "
+          f"the costliest exact network's share of the row's exact seconds")
+    head = (f"{'size':>8} {'mu':>4} {'faithful':>9} {'exact':>9} {'+-':>7} {'ratio':>6} {'+-':>5} {'median':>9} "
+            f"{'max share':>9} {'dead ends':>10} {'repairs':>8} "
             f"{'handed':>7} {'tests':>7} {'LP calls':>9} {'ms/LP':>6} {'whole LP':>9}")
     if args.baseline:
         head += f" {'baseline':>9} {'speed-up':>9}"
     print(head)
     for name, w, d in SIZES:
         for mu in args.mu:
-            best, bbest = None, None
+            rows, brows = [], []
             for _ in range(args.repeat):
-                r = table_row(w, d, mu, args.networks, args.faithful_networks, args.seed)
-                best = r if best is None else {k: min(best[k], r[k]) if k in ("faithful", "exact") else r[k] for k in r}
+                rows.append(table_row(w, d, mu, args.networks, args.faithful_networks, args.seed))
                 if args.baseline:
-                    b = _baseline_rows(args.baseline, args, name, mu)
-                    bbest = b if bbest is None else {k: min(bbest[k], b[k]) if k in ("faithful", "exact") else b[k]
-                                                     for k in b}
-            line = (f"{name:>8} {mu:4.1f} {best['faithful']:9.4f} {best['exact']:9.4f} "
-                    f"{best['exact'] / best['faithful']:7.1f} {best['dead_ends']:10.2f} {best['repairs']:8.2f} "
+                    brows.append(_baseline_rows(args.baseline, args, name, mu))
+            best = _best(rows)
+            q, dq = _ratio(best)
+            line = (f"{name:>8} {mu:4.1f} {best['faithful']:9.4f} {best['exact']:9.4f} {best['exact_se']:7.4f} "
+                    f"{q:6.1f} {dq:5.1f} {best['exact_median']:9.4f} {best['exact_max_share']:9.2f} "
+                    f"{best['dead_ends']:10.2f} {best['repairs']:8.2f} "
                     f"{best['handovers']:7.2f} {best['membership_tests']:7.2f} "
                     f"{best['lp_calls']:9.2f} {best['lp_ms']:6.2f} {best['lp_whole']:9.2f}")
             if args.baseline:
+                bbest = _best(brows) if "exact_se" in brows[0] else {"exact": min(b["exact"] for b in brows)}
                 line += f" {bbest['exact']:9.4f} {bbest['exact'] / best['exact']:9.2f}"
             print(line, flush=True)
 
@@ -301,10 +340,10 @@ def history_study(args):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mu", type=float, nargs="+", default=[0.1, 0.2, 0.4, 0.6])
-    ap.add_argument("--networks", type=int, default=5, help="exact networks per row (speed)")
-    ap.add_argument("--faithful-networks", type=int, default=20, help="faithful networks per row (speed)")
+    ap.add_argument("--networks", type=int, default=40, help="exact networks per row (speed)")
+    ap.add_argument("--faithful-networks", type=int, default=40, help="faithful networks per row (speed)")
     ap.add_argument("--seed", type=int, default=2024, help="seed of every row (speed)")
-    ap.add_argument("--repeat", type=int, default=1, help="repeats per row, best kept (speed)")
+    ap.add_argument("--repeat", type=int, default=3, help="repeats per row, best kept (speed)")
     ap.add_argument("--baseline", default=None, help="path of another granlp tree measured in the same run (speed)")
     ap.add_argument("--fallbacks", action="store_true", help="time each fallback at 15 x 1000 instead")
     ap.add_argument("--lp-networks", type=int, default=1, help="15 x 100 LP-exact networks per mu (speed)")
