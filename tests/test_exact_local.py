@@ -89,7 +89,7 @@ def _relaxation_refutation(seed=4):
     for a, order, k, arrays in cases:
         gi, gv, h, gam, bead, vid, p0 = window_rows(s._lat, a, 2, tuple(arrays[:5]), order, k, tab.mean[a])
         gi2, gv2, h2, p02, rowmap = local_rows(gi, gv, h, p0, vid, order[k - 1], HALF, True)
-        st, lam2, pt, level, it = farkas_lp(gi2, gv2, h2, p02, 1e-9, 200)
+        st, lam2, pt, level, it = farkas_lp(gi2, gv2, h2, p02, 1e-9, 200, np.zeros(0, dtype=bool))
         if st != INFEASIBLE:
             continue
         assert p02.size < p0.size and h2.size < h.size  # a relaxation, not the whole window
@@ -164,11 +164,12 @@ def test_a_wide_network_depends_on_its_seed_only():
 
 
 def test_wide_loops_agree_where_the_compiled_window_leaves_windows_to_highs():
-    # a 50 x 100 network whose dead ends meet windows that neither relaxation decides
-    # (the band one layer higher goes to HiGHS): the compiled loop and the Python loop
-    # still draw the same network with the same repairs and HiGHS solves
+    # a 50 x 100 network (one of about 1700 searched) whose dead ends meet a window
+    # that neither relaxation nor the whole window's dense LP decides (it goes to
+    # HiGHS): the compiled loop and the Python loop still draw the same network with
+    # the same repairs and HiGHS solves
     pb = gl.Problem.create(gl.slab(50, 100), 0.2)
-    kid = np.random.SeedSequence(2024).spawn(1)[0]
+    kid = np.random.SeedSequence(2).spawn(31)[30]
     fast = ExactSampler(pb)
     slow = ExactSampler(pb)
     slow._repair_loop_start = lambda arrays, per: None

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 import granlp as gl
-from granlp._kernels.exact_window import (FEASIBLE, INFEASIBLE, CompiledWindow, farkas_check, farkas_lp,
-                                          rows_multipliers, window_rows)
+from granlp._kernels.exact_window import (FEASIBLE, INFEASIBLE, PRIORITY_HALF, CompiledWindow, farkas_check,
+                                          farkas_lp, near_rows, rows_multipliers, window_rows)
 from granlp.equations import vertex_split
 from granlp.lp.backends.highs import HighsWindow
 from granlp.samplers.exact import ExactSampler
@@ -83,6 +83,44 @@ def test_compiled_window_gives_the_verdicts_of_highs(piling, depth):
     assert seen[True] >= 10 and seen[False] >= 10, seen
 
 
+@pytest.mark.parametrize("piling", sorted(PILINGS))
+def test_rows_priced_first_change_the_path_not_the_verdict(piling):
+    # the whole window's LP prices the rows near the last fixed draw first: the same
+    # verdict as pricing every row from the start, and what it finds is a Farkas
+    # combination of the window's rows (G^T lam = 0 within round-off, h . lam < 0)
+    s, cases = _windows(piling, 120, 5)
+    tab = CompiledWindow(s._lat, s._form).tab
+    seen = {FEASIBLE: 0, INFEASIBLE: 0}
+    proper = 0
+    for a, order, k, arrays in cases:
+        if k == 0:
+            continue
+        gi, gv, h, gam, bead, vid, p0 = window_rows(s._lat, a, 2, tuple(arrays[:5]), order, k, tab.mean[a])
+        prio = near_rows(gi, vid, order[k - 1], PRIORITY_HALF, s._lat.cyclic)[1]
+        proper += 0 < prio.sum() < prio.size
+        st0 = farkas_lp(gi, gv, h, p0, 1e-9, 200, np.zeros(0, dtype=bool))
+        st1 = farkas_lp(gi, gv, h, p0, 1e-9, 200, prio)
+        assert st0[0] == st1[0], (a, k)
+        if st1[0] == INFEASIBLE:
+            lam = st1[1]
+            g = np.zeros(p0.size)
+            size = np.zeros(p0.size)
+            for c in np.nonzero(lam)[0]:
+                used = gi[c] >= 0
+                np.add.at(g, gi[c][used], lam[c] * gv[c][used])
+                np.add.at(size, gi[c][used], np.abs(lam[c] * gv[c][used]))
+            assert np.all(np.abs(g) <= 1e-9 * np.maximum(size, 1e-300) + 1e-12)
+            assert h @ lam < 0
+        elif st1[0] == FEASIBLE:
+            pt = st1[2]
+            slack = h + np.array([sum(gv[c, e] * pt[gi[c, e]] for e in range(gi.shape[1]) if gi[c, e] >= 0)
+                                  for c in range(h.size)])
+            assert slack.min() > 0
+        seen[st1[0]] += 1
+    assert seen[FEASIBLE] >= 10 and seen[INFEASIBLE] >= 10, seen
+    assert proper >= 10, proper
+
+
 def _infeasible(piling, seed=4):
     """An infeasible window, its rows, the LP's multipliers and the check's inputs."""
     s, cases = _windows(piling, 200, seed)
@@ -90,7 +128,7 @@ def _infeasible(piling, seed=4):
     tab = cw.tab
     for a, order, k, arrays in cases:
         gi, gv, h, gam, bead, vid, p0 = window_rows(s._lat, a, 2, tuple(arrays[:5]), order, k, tab.mean[a])
-        st, lam, pt, level, it = farkas_lp(gi, gv, h, p0, 1e-9, 200)
+        st, lam, pt, level, it = farkas_lp(gi, gv, h, p0, 1e-9, 200, np.zeros(0, dtype=bool))
         if st != INFEASIBLE:
             continue
         y = rows_multipliers(s._lat, tab, a, 2, lam, gam, bead, vid)
