@@ -102,8 +102,10 @@ def _warm():
     ExactSampler(warm).run(1, seed=0)
     ExactSampler(gl.Problem.create(gl.slab(15, 30, lid=100.0), 0.2)).run(3, seed=21)  # meets repaired dead ends
     ExactSampler(gl.Problem.create(gl.slab(30, 24, lid=100.0), 0.2)).run(3, seed=7)  # wide: the local relaxation
-    # wide, windows left to the Python repair and HiGHS: the compiled window called from Python
-    ExactSampler(gl.Problem.create(gl.slab(50, 100), 0.2)).draw(np.random.SeedSequence(2).spawn(31)[30])
+    # wide, the compiled window called from Python (the Python repair's tests)
+    wide = ExactSampler(gl.Problem.create(gl.slab(50, 100), 0.2))
+    wide._repair_loop_start = lambda arrays, per: None
+    wide.draw(np.random.SeedSequence(2024).spawn(1)[0])
 
 
 def _baseline_rows(path, args, name, mu):

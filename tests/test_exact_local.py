@@ -163,18 +163,19 @@ def test_a_wide_network_depends_on_its_seed_only():
     assert_seed_alone(pb, np.random.SeedSequence(7).spawn(4))
 
 
-def test_wide_loops_agree_where_the_compiled_window_leaves_windows_to_highs():
-    # a 50 x 100 network (one of about 1700 searched) whose dead ends meet a window
-    # that neither relaxation nor the whole window's dense LP decides (it goes to
-    # HiGHS): the compiled loop and the Python loop still draw the same network with
-    # the same repairs and HiGHS solves
+def test_wide_loops_agree_on_a_network_with_repeated_dead_ends_at_one_layer():
+    # a 50 x 100 network whose dead ends come again and again at one layer, on windows
+    # near the edge of the feasible set (with the whole window's LP pricing every row
+    # from the start, two of them went to HiGHS): the compiled loop and the Python
+    # loop draw the same network with the same repairs (and HiGHS solves, if any)
     pb = gl.Problem.create(gl.slab(50, 100), 0.2)
-    kid = np.random.SeedSequence(2).spawn(31)[30]
+    kid = np.random.SeedSequence(2024).spawn(1)[0]
     fast = ExactSampler(pb)
     slow = ExactSampler(pb)
     slow._repair_loop_start = lambda arrays, per: None
     a, b = fast.draw(kid), slow.draw(kid)
-    assert int(a.effort["repair_fast_undecided"][0]) > 0 and int(a.effort["lp_calls"][0]) > 0
+    layers = [r[1] for r in fast.last_repairs]
+    assert max(layers.count(z) for z in set(layers)) >= 4, layers
     for key in ("q1", "q2", "s1", "s2"):
         assert np.array_equal(getattr(a, key), getattr(b, key))
     for key in ("repairs", "rejections", "lp_calls", "repair_fast_undecided", "membership_tests"):

@@ -548,14 +548,24 @@ def _pivot(Binv, col, lv):
 
 
 @numba.njit(cache=True)
+def _slacks(gi, gv, h, x):
+    """The rows ``G x + h`` at the point ``x``."""
+    out = h.copy()
+    for c in range(h.size):
+        for e in range(gi.shape[1]):
+            v = gi[c, e]
+            if v < 0:
+                break
+            out[c] += gv[c, e] * x[v]
+    return out
+
+
+@numba.njit(cache=True)
 def farkas_lp(gi, gv, h, p0, tol, max_iter, prio):
     """``max t`` s.t. ``G p + h >= t``, ``t <= 1``, by the simplex method on its dual (module docstring).
 
-    Rows of the priority set ``prio`` are priced first: while one of them has a
-    negative reduced cost, only they enter (a search for a Farkas combination among
-    them, the other variables' artificials left in the basis at zero); then every
-    row, from the basis reached.  The verdicts do not depend on ``prio``, only the
-    path (and so which combination is found).
+    The rows of ``prio`` are priced alone while one can enter, then all from the basis
+    reached: the verdict does not depend on ``prio``, the combination found may.
 
     Parameters
     ----------
@@ -591,16 +601,7 @@ def farkas_lp(gi, gv, h, p0, tol, max_iter, prio):
     n = p0.size
     N1 = n + 1
     ns = gi.shape[1]
-    # shift to the start: rows G d + (h + G p0)
-    hs = h.copy()
-    for c in range(m):
-        s = 0.0
-        for e in range(ns):
-            v = gi[c, e]
-            if v < 0:
-                break
-            s += gv[c, e] * p0[v]
-        hs[c] += s
+    hs = _slacks(gi, gv, h, p0)  # (shifted to the start: rows G d + (h + G p0))
     # columns: 0 .. m-1 the rows; m the cap's mu; m + 1 + r the artificial of basis row r < n (fixed at 0)
     Binv = np.eye(N1)
     basis = np.empty(N1, dtype=np.int64)
@@ -630,14 +631,10 @@ def farkas_lp(gi, gv, h, p0, tol, max_iter, prio):
         for v in range(n):
             d[v] = -pi[v]
         t = pi[n]
-        q = -1
-        if first:
-            q, smin, rcq = _price(gi, gv, hs, d, t, inb, tol, bland, prio, True)
-            if q < 0:
-                first = False
-                degenerate = 0
-        if not first:
-            q, smin, rcq = _price(gi, gv, hs, d, t, inb, tol, bland, prio, False)
+        q, smin, rcq = _price(gi, gv, hs, d, t, inb, tol, bland, prio, first)
+        if first and q < 0:  # no priority row enters: every row from here on
+            first, degenerate = False, 0
+            q, smin, rcq = _price(gi, gv, hs, d, t, inb, tol, bland, prio, first)
         if not first and smin > tol:
             return FEASIBLE, lam, p0 + d, smin, it
         if q < 0 and not inb[m] and 1.0 - t < -tol:

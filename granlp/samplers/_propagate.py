@@ -491,7 +491,7 @@ def complete_kernel(lat, win, start, direction, rng, zt, kt, out, effort, max_tr
     tries = np.zeros(D, dtype=np.int64)
     z, rk = zt, kt
     for _ in range(budget):
-        z, status = window_kernel(lat, win, start, direction, rng, z, D, False, (rk, -math.inf, math.inf), out,
+        z, status = window_kernel(lat, win, start, direction, rng, z, D, np.bool_(False), (rk, -math.inf, math.inf), out,
                                   effort)
         if status != DEAD_END:
             return True
@@ -1130,7 +1130,8 @@ def repair_loop(lat, win, tab, start, direction, rng, state, out, effort, counts
     proven = int(state[4])
     order = np.empty(W, dtype=np.int64)
     while True:
-        z, status = window_kernel(lat, win, start, direction, rng, z, D, False, (rk, ovr_lo, ovr_hi), out, effort)
+        z, status = window_kernel(lat, win, start, direction, rng, z, D, np.bool_(False), (rk, ovr_lo, ovr_hi), out,
+                                  effort)
         state[0] = z
         if status != DEAD_END:
             return LOOP_DONE
@@ -1146,7 +1147,7 @@ def repair_loop(lat, win, tab, start, direction, rng, state, out, effort, counts
         if first + n <= lo:
             return LOOP_DEAD_END
         st, kb, c_lo, c_hi, tests = repair_kernel(lat, win, tab, start, direction, zt, lo - first, out,
-                                                  (tol, max_iter, rel_tol, 2, half))
+                                                  (tol, max_iter, rel_tol, np.int64(2), half))
         if st == REPAIR_ALL and kb == 0 and first > proven and zt > 0:
             # the first draw of the layer refuted whatever its value: the band one layer higher
             counts[4] += tests
@@ -1156,7 +1157,7 @@ def repair_loop(lat, win, tab, start, direction, rng, state, out, effort, counts
             if first > max(first2, proven):
                 st2, kb2, lo2, hi2, tests2 = repair_kernel(lat, win, tab, start, direction, zt - 1,
                                                            max(first2, proven) - first2, out,
-                                                           (tol, max_iter, rel_tol, 3, half))
+                                                           (tol, max_iter, rel_tol, np.int64(3), half))
             counts[4] += tests2
             if st2 != REPAIR_CUT:
                 return LOOP_DEAD_END  # (the caller's repair does both bands again, and more)
