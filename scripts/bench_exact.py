@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Benchmark and dead-end study of the exact sequential sampler.
 
-Speed (default): CPU seconds per verified network (``sampler.run``, the shared checker
+Speed (default): CPU seconds per verified network (``sampler.sample``, the shared checker
 included) of the exact sampler with its defaults (the exact measure) and of the
 faithful builder, in the same process, on 15 x 1000 and 50 x 100 slabs at
 mu = 0.1, 0.2, 0.4, 0.6, their ratio, and per exact network the dead ends of the
@@ -147,7 +147,7 @@ def speed(args):
     """The table: exact vs faithful seconds per verified network, dead ends and membership tests per network."""
     _warm()
     base = f", baseline {args.baseline} in a subprocess, interleaved" if args.baseline else ""
-    print(f"CPU seconds per verified network (sampler.run, shared checker included), one process{base}; "
+    print(f"CPU seconds per verified network (sampler.sample, shared checker included), one process{base}; "
           f"{args.networks} exact and {args.faithful_networks} faithful networks per row (the same seeds), "
           f"best of {args.repeat}; +- one standard error of the mean over the row's networks; 'max share': "
           f"the costliest exact network's share of the row's exact seconds")

@@ -1152,7 +1152,7 @@ def repair_loop(lat, win, tab, start, direction, rng, state, out, effort, counts
             # the first draw of the layer refuted whatever its value: the band one layer higher
             counts[4] += tests
             counts[5] += 1 if z + 1 < D else 0
-            first2 = first - layer_order(lat.mask, zt - 1, start, direction, order)
+            first2 = tab.first[zt - 1]
             st2, kb2, lo2, hi2, tests2 = REPAIR_NONE, 0, 0.0, 0.0, 0
             if first > max(first2, proven):
                 st2, kb2, lo2, hi2, tests2 = repair_kernel(lat, win, tab, start, direction, zt - 1,
