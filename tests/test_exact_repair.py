@@ -56,3 +56,28 @@ def test_a_network_depends_on_its_seed_only_not_on_the_draws_before(piling):
     # the sampler, a worker process, drew before)
     pb = gl.Problem.create(gl.slab(**CASES[piling]), 0.2)
     assert_seed_alone(pb, np.random.SeedSequence(21).spawn(6))
+
+
+def test_deep_repair_rejects_only_draws_outside_I():
+    # with max_repairs = 0 the window repair never runs: every dead end goes to the deep
+    # repair (the band just above it bisected on a window of six layers of rows, HiGHS),
+    # whose refuted draws must lie outside I and whose cuts must keep I
+    pb = gl.Problem.create(gl.slab(**CASES["regular"]), 0.2)
+    D, W = pb.shape
+    s = ExactSampler(pb)
+    s.max_repairs = 0
+    off = ExactSampler(pb)
+    off.max_repairs = 0
+    off.deep_repair_layers = 0
+    checked = 0
+    for ss in np.random.SeedSequence(5).spawn(6):
+        net = s.draw(ss)
+        eff = {k: int(v[0]) for k, v in net.effort.items() if k != "lp_seconds"}
+        assert eff["repairs"] == len(s.last_repairs) <= eff["rejections"]
+        # (without the deep repair the same dead ends all go to the membership tests)
+        assert int(off.draw(ss).effort["repairs"][0]) == 0
+        start, direction = ExactSampler.visiting_order(ss, D, W)
+        checked += check_repairs(pb, s, net, start, direction, final_repairs(s)[:5 - checked])
+        if checked == 5:
+            return
+    assert checked >= 3, f"only {checked} deep repairs with a final prefix in the seeded networks"

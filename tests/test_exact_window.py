@@ -203,3 +203,26 @@ def test_the_compiled_drawing_loop_draws_the_python_loops_networks():
     # loop with the same repairs: the same random stream and decisions, so the same networks
     fast, slow = compiled_and_python_loops(gl.Problem.create(gl.slab(15, 30, lid=100.0), 0.2), 4, 21)
     assert [r[:4] for r in fast.last_repairs] == [r[:4] for r in slow.last_repairs]
+
+
+def test_the_third_band_settles_a_dead_end_in_the_compiled_loop_as_in_the_python_loop():
+    # a 15 x 1000 network at mu = 0.1 whose dead end at layer 522 comes from a draw three
+    # layers up (the end of layer 519): two bands of repair hand it to the membership
+    # tests, a third settles it; the compiled loop makes the Python loop's decisions there
+    pb = gl.Problem.create(gl.slab(15, 1000), 0.1)
+    child = np.random.SeedSequence(7).spawn(34)[33]
+    nets, efforts = [], []
+    for layers, compiled in ((2, True), (3, True), (3, False)):
+        s = ExactSampler(pb)
+        s.repair_layers = layers
+        s.deep_repair_layers = 0
+        if not compiled:
+            s._repair_loop_start = lambda arrays, per: None
+        net = s.draw(child)
+        nets.append(net)
+        efforts.append({k: float(v[0]) for k, v in net.effort.items() if k != "lp_seconds"})
+    assert efforts[0]["repair_handovers"] > 0 and efforts[0]["membership_tests"] > 0
+    assert efforts[1]["repair_handovers"] == 0 and efforts[1]["membership_tests"] == 0
+    assert efforts[1] == efforts[2]
+    for key in ("q1", "q2", "s1", "s2"):
+        assert np.array_equal(np.asarray(getattr(nets[1], key)), np.asarray(getattr(nets[2], key)))

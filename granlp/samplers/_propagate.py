@@ -972,8 +972,8 @@ def repair_kernel(lat, win, tab, start, direction, z, k_lo, out, lp):
         Visiting positions before ``k_lo`` are proven (never refuted).
     lp : (float, int, float, int, float)
         The LP's tolerance and pivot cap, the check's relative margin, the
-        window's layers of rows below ``z`` (2: the band just above the dead end; 3:
-        the band one layer higher), and the half-width of the local relaxation
+        window's layers of rows below ``z`` (2: the band just above the dead end; 3,
+        4: the bands one and two layers higher), and the half-width of the local relaxation
         tried instead of the whole window (0: the whole window; wide pilings).  A
         relaxation with a point is decided by a witness of the prefix
         (:func:`prefix_witnessed`, band 2) or left undecided.
@@ -1077,6 +1077,37 @@ LOOP_FIELDS = ("dead_ends", "repairs", "rejections", "discarded_layers", "repair
 
 
 @numba.njit(cache=True)
+def _bands_up(lat, win, tab, start, direction, z, proven, out, lp, layers):
+    """The compiled repair of the bands above ``z - 2`` at a dead end of layer ``z``, one layer at a time.
+
+    Called when the band just above the dead end refuted the first draw of its
+    layer whatever its value: the band of layer ``z - 2`` (rows ``z - 2 .. z + 1``),
+    then, while each refutes the first draw of its layer whatever its value, the
+    next one up, ``layers`` bands in all counting the first.
+
+    Returns
+    -------
+    (status, zt, first, kb, lo, hi, tests)
+        The last band's :func:`repair_kernel` outcome, its layer and first bead,
+        and the window tests of these bands.
+    """
+    tol, max_iter, rel_tol, half = lp
+    zt = z - 1
+    first = tab.first[zt]
+    tests = 0
+    while True:
+        first2 = tab.first[zt - 1]
+        st, kb, lo, hi, t = REPAIR_NONE, 0, 0.0, 0.0, 0
+        if first > max(first2, proven):
+            st, kb, lo, hi, t = repair_kernel(lat, win, tab, start, direction, zt - 1, max(first2, proven) - first2,
+                                              out, (tol, max_iter, rel_tol, np.int64(z + 2 - zt), half))
+        tests += t
+        zt, first = zt - 1, first2
+        if st == REPAIR_CUT or not (st == REPAIR_ALL and kb == 0 and first > proven and zt > 0 and z - zt < layers):
+            return st, zt, first, kb, lo, hi, tests
+
+
+@numba.njit(cache=True)
 def repair_loop(lat, win, tab, start, direction, rng, state, out, effort, counts, records, limits):
     """The exact fallback's drawing loop while every dead end is repaired by :func:`repair_kernel`.
 
@@ -1109,10 +1140,12 @@ def repair_loop(lat, win, tab, start, direction, rng, state, out, effort, counts
         The repairs made, ``(b, zb, i, x, lo, hi)`` from row ``cnt[0]`` on (the
         count ``cnt = records[1][depth:]`` is updated), and the repairs per
         dead-end layer (``records[1][:depth]``).
-    limits : (int, int, float, int, float, float)
+    limits : (int, int, float, int, float, float, int)
         ``max_repairs``, the rejection budget, the LP's tolerance and pivot cap, the
         check's relative margin, the half-width of the local relaxation
-        (:func:`repair_kernel`).
+        (:func:`repair_kernel`), and the bands searched at most (``repair_layers``
+        of the sampler: the band just above the dead end, then, while a band's
+        first draw is refuted whatever its value, the band one layer higher).
 
     Returns
     -------
@@ -1122,7 +1155,7 @@ def repair_loop(lat, win, tab, start, direction, rng, state, out, effort, counts
     """
     D, W = lat.mask.shape
     rec, per = records
-    max_repairs, budget, tol, max_iter, rel_tol, half = limits
+    max_repairs, budget, tol, max_iter, rel_tol, half, layers = limits
     z = int(state[0])
     rk = int(state[1])
     ovr_lo = state[2]
@@ -1148,20 +1181,15 @@ def repair_loop(lat, win, tab, start, direction, rng, state, out, effort, counts
             return LOOP_DEAD_END
         st, kb, c_lo, c_hi, tests = repair_kernel(lat, win, tab, start, direction, zt, lo - first, out,
                                                   (tol, max_iter, rel_tol, np.int64(2), half))
-        if st == REPAIR_ALL and kb == 0 and first > proven and zt > 0:
-            # the first draw of the layer refuted whatever its value: the band one layer higher
-            counts[4] += tests
+        if st == REPAIR_ALL and kb == 0 and first > proven and zt > 0 and layers > 1:
+            # the first draw of the layer refuted whatever its value: the bands higher up
+            st, zt, first, kb, c_lo, c_hi, up_tests = _bands_up(lat, win, tab, start, direction, z, proven, out,
+                                                                (tol, max_iter, rel_tol, half), layers)
+            if st != REPAIR_CUT:
+                return LOOP_DEAD_END  # (the caller's repair does every band again, and counts it)
+            counts[4] += tests + up_tests
             counts[5] += 1 if z + 1 < D else 0
-            first2 = tab.first[zt - 1]
-            st2, kb2, lo2, hi2, tests2 = REPAIR_NONE, 0, 0.0, 0.0, 0
-            if first > max(first2, proven):
-                st2, kb2, lo2, hi2, tests2 = repair_kernel(lat, win, tab, start, direction, zt - 1,
-                                                           max(first2, proven) - first2, out,
-                                                           (tol, max_iter, rel_tol, np.int64(3), half))
-            counts[4] += tests2
-            if st2 != REPAIR_CUT:
-                return LOOP_DEAD_END  # (the caller's repair does both bands again, and more)
-            zt, first, st, kb, c_lo, c_hi, tests = zt - 1, first2, st2, kb2, lo2, hi2, 0
+            tests = 0
             n = layer_order(lat.mask, zt, start, direction, order)
         elif st != REPAIR_CUT:
             # the caller's repair takes it from this outcome

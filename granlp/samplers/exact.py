@@ -253,8 +253,13 @@ class ExactSampler(IndependentSampler):
         self.witness_tries = 50
         self.witness_certify_layers = 4
         self.window_witness_layers = 4
-        self.repair_layers = 2  # layers above a dead end searched by the window repair
-        self.max_repairs = 20  # repairs at one dead-end layer before the membership tests take over
+        self.repair_layers = 3  # layers above a dead end searched by the window repair
+        self.max_repairs = 20  # repairs at one dead-end layer before the deep repair
+        # a dead end the window repair does not settle: the band just above it bisected on the
+        # deeper window of deep_repair_layers layers of rows (HiGHS) before the membership tests,
+        # at most max_deep_repairs times at one dead-end layer
+        self.deep_repair_layers = 6
+        self.max_deep_repairs = 20
         self.fast_max_iter = 200  # simplex pivots of the compiled repair window before HiGHS decides
         # the compiled repair window on the regular lattice: the whole window up to this width; its
         # dense simplex costs O(width^2) a pivot and about 4 width pivots, measured dearer than HiGHS
@@ -780,10 +785,10 @@ class ExactSampler(IndependentSampler):
         if eff["lp_whole"] + eff["lp_undecided"] > self._whole_lps_at + self.max_whole_lps:
             raise _Restart("whole-network LP budget exhausted")
 
-    def _repair(self, z, proven, orders, cum, start, direction, arrays, eff, known=None, memo=None):
+    def _repair(self, z, proven, orders, cum, start, direction, arrays, eff, known=None, memo=None, deep=0):
         """At a dead end of layer ``z``: a draw just above refuted by a window LP alone, and what is left of its interval.
 
-        For a band layer ``zt = z - 1`` (then ``z - 2``, ``repair_layers`` in all), the
+        For a band layer ``zt = z - 1`` (then ``z - 2``, ``z - 3``: ``repair_layers`` in all), the
         prefixes that end in layer ``zt`` are bisected on the feasibility of the window
         of rows ``zt .. z + 1`` (the persistent :class:`HighsWindow`, warm; it holds
         the dead end's own rows), no completion of the network: the first prefix
@@ -801,6 +806,12 @@ class ExactSampler(IndependentSampler):
         this same layer, so the prefix before it, unchanged since, has a point of
         the same window; the first band's search starts there.
 
+        ``deep > 0``: the band just above the dead end alone, bisected on the deeper
+        window of rows ``z - 1 .. z - 1 + deep`` (HiGHS, verified certificates), for a
+        dead end whose infeasibility the shallow window does not see before the
+        draws it refutes (the refuted draws then lie after the culprit, and the same
+        layer dead-ends again).
+
         Returns
         -------
         (b, lo, hi) or None
@@ -808,40 +819,24 @@ class ExactSampler(IndependentSampler):
             proposal interval; None when the repair does not settle the dead end (the
             membership tests then take over).
         """
-        for zt in range(z - 1, max(z - 1 - self.repair_layers, -1), -1):
+        for zt in range(z - 1, max(z - 1 - (1 if deep else self.repair_layers), -1), -1):
             first, end = int(cum[zt]), int(cum[zt + 1])
             lo = max(first, proven)
-            if zt == z - 1 and memo is not None and memo[0] == z and self._local_half() > 0:
+            if zt == z - 1 and memo is not None and memo[0] == z and self._local_half() > 0 and not deep:
                 lo = max(lo, int(memo[1]))
             if end <= lo:
                 return None
-            fast = self._use_fast() and zt == z - 1
-            if fast:
-                # the whole band in one compiled call; HiGHS behind each test when it is undecided
-                self._compiled_window()
-                if known is not None:  # the compiled loop's own outcome at this dead end
-                    st, kb, c_lo, c_hi, tests = known
-                else:
-                    st, kb, c_lo, c_hi, tests = repair_kernel(self._lat, self._win, self._fast.tab, start, direction,
-                                                              zt, lo - first, tuple(arrays),
-                                                              (1e-9, self.fast_max_iter, 1e-9, 2,
-                                                               self._local_half()))
-                eff["repair_fast"] += tests
-                eff["repair_witnesses"] += int(z + 1 < self.problem.shape[0])
-                if st == REPAIR_CUT:
-                    return first + kb, c_lo, c_hi
-                if st == REPAIR_NONE:
-                    return None
-                if st == REPAIR_ALL:
-                    if kb == 0 and first > proven:
-                        continue  # the culprit is in the layer above
-                    return None
-                eff["repair_fast_undecided"] += 1
-            win = self._window(z + 1 - zt)
+            if self._use_fast() and zt == z - 1 and not deep:
+                verdict, rep = self._compiled_band(z, lo, first, proven, start, direction, arrays, eff, known)
+                if verdict == "up":
+                    continue  # the culprit is in the layer above
+                if verdict != "undecided":
+                    return rep
+            win = self._window(deep if deep else z + 1 - zt)
             holder = [win]  # the window whose certificate refuted the last prefix tested
 
             def refuted(t):
-                if self._use_fast():
+                if self._use_fast() and not deep:
                     ok = self._fast_window(zt, z + 1 - zt, orders[zt], t - first, arrays, eff)
                     if ok is not None:
                         holder[0] = self._fast
@@ -860,7 +855,7 @@ class ExactSampler(IndependentSampler):
             # regular lattice a compiled constructive witness first guesses the longest
             # prefix of layer z - 1 with a two-layer completion, and one LP tests the next
             hi, loaded = end, None
-            if zt == z - 1 and not self._general and z + 1 < self.problem.shape[0]:
+            if zt == z - 1 and not self._general and z + 1 < self.problem.shape[0] and not deep:
                 k = int(last_witnessed(self._lat, self._win, start, direction, zt, tuple(arrays)))
                 eff["repair_witnesses"] += 1
                 if k >= 0 and first + k + 1 > lo:
@@ -875,7 +870,7 @@ class ExactSampler(IndependentSampler):
                         hi, loaded = lo + 1, lo + 1
                     else:
                         lo += 1
-            step = max(int(self._local_half()), 1) if zt == z - 1 else 1
+            step = max(int(self._local_half()), 1) if (zt == z - 1 and not deep) else 1
             while hi - lo > 1:
                 # (wide: galloping up until a prefix is refuted, then bisection, as the compiled repair)
                 m = min(lo + step, hi) if (step > 1 and loaded is None and hi == end) else (lo + hi) // 2
@@ -896,6 +891,56 @@ class ExactSampler(IndependentSampler):
                 return None
             return b, cut[0], cut[1]
         return None
+
+    def _compiled_band(self, z, lo, first, proven, start, direction, arrays, eff, known):
+        """The band just above a dead end of layer ``z`` in one compiled call (:func:`repair_kernel`).
+
+        ``known``: its outcome when the compiled drawing loop has already made it.
+        Returns ``(verdict, rep)``: ``"cut"`` with ``rep = (b, lo, hi)``, ``"none"``
+        (``rep`` None: the repair does not settle the dead end), ``"up"`` (the first
+        draw of the layer refuted whatever its value: the band one layer higher) or
+        ``"undecided"`` (a window the compiled LP left open: the same band with
+        HiGHS behind each test).
+        """
+        zt = z - 1
+        self._compiled_window()
+        if known is not None:
+            st, kb, c_lo, c_hi, tests = known
+        else:
+            st, kb, c_lo, c_hi, tests = repair_kernel(self._lat, self._win, self._fast.tab, start, direction, zt,
+                                                      lo - first, tuple(arrays),
+                                                      (1e-9, self.fast_max_iter, 1e-9, 2, self._local_half()))
+        eff["repair_fast"] += tests
+        eff["repair_witnesses"] += int(z + 1 < self.problem.shape[0])
+        if st == REPAIR_CUT:
+            return "cut", (first + kb, c_lo, c_hi)
+        if st == REPAIR_ALL and kb == 0 and first > proven:
+            return "up", None
+        if st in (REPAIR_NONE, REPAIR_ALL):
+            return "none", None
+        eff["repair_fast_undecided"] += 1
+        return "undecided", None
+
+    def _settle(self, z, proven, orders, cum, start, direction, arrays, eff, counts, known, memo):
+        """A dead end of layer ``z`` settled by the window repair, else by the deep repair; ``(b, lo, hi)`` or None.
+
+        ``counts = (per, deep)``: the repairs of each kind made at each dead-end
+        layer (``max_repairs`` and ``max_deep_repairs`` at most), updated.
+        """
+        per, deep = counts
+        if z <= 0:
+            return None
+        rep = None
+        if per[z] < self.max_repairs:
+            rep = self._repair(z, proven, orders, cum, start, direction, arrays, eff, known, memo)
+            if rep is not None:
+                per[z] += 1
+                return rep
+        if deep[z] < self.max_deep_repairs and self.deep_repair_layers > 0:
+            rep = self._repair(z, proven, orders, cum, start, direction, arrays, eff, deep=self.deep_repair_layers)
+            if rep is not None:
+                deep[z] += 1
+        return rep
 
     def _fast_window(self, z, depth, order, k, arrays, eff):
         """The repair window of rows ``z .. z + depth`` by the compiled LP in ``p``; True, False (proved) or None.
@@ -1053,6 +1098,7 @@ class ExactSampler(IndependentSampler):
         history = []  # the proven prefixes (and witness values) before the current one
         rejected = []
         per = np.zeros(D + 1, dtype=np.int64)  # window repairs per dead-end layer (and the compiled loop's count)
+        deep = np.zeros(D, dtype=np.int64)  # deep repairs per dead-end layer
         repaired = []
         loop = self._repair_loop_start(arrays, per)
         memo = None  # (wide pilings) the dead-end layer and the draw of the last repair of its first band
@@ -1071,17 +1117,14 @@ class ExactSampler(IndependentSampler):
                 eff["dead_ends"] += 1
                 if orders is None:
                     orders, cum = self._orders(start, direction)
-                here = int(per[z])
                 known = loop.pop("known", None) if loop is not None else None
                 if loop is not None:
                     memo = loop.pop("memo", None)
-                rep = (self._repair(z, proven, orders, cum, start, direction, arrays, eff, known, memo)
-                       if 0 < z and here < self.max_repairs else None)
+                rep = self._settle(z, proven, orders, cum, start, direction, arrays, eff, (per, deep), known, memo)
                 if rep is not None:
                     # a draw refuted by a window's verified certificate, and the segment of its
                     # interval the certificate refutes removed: redraw it from the rest
                     b, lo, hi = rep
-                    per[z] = here + 1
                     zb, kb = self._position(cum, b)
                     memo = (z, b) if zb == z - 1 else None
                     if loop is not None:
@@ -1173,7 +1216,7 @@ class ExactSampler(IndependentSampler):
         counts = loop["counts"]
         counts[:] = 0
         limits = (int(self.max_repairs), int(self.max_fallbacks - (eff["rejections"] - self._rejections_at)), 1e-9,
-                  int(self.fast_max_iter), 1e-9, self._local_half())
+                  int(self.fast_max_iter), 1e-9, self._local_half(), int(self.repair_layers))
         code = repair_loop(self._lat, self._win, self._fast.tab, start, direction, rng, state, tuple(arrays), keff,
                            counts, (loop["rec"], loop["per"]), limits)
         for k, v in zip(LOOP_FIELDS, counts):
