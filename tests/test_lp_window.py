@@ -79,3 +79,30 @@ def test_multipliers_that_prove_nothing_do_not_verify():
 def test_raw_solution_refuses_unknown_status():
     with pytest.raises(ValueError):
         RawSolution(status="maybe", raw_status="?")
+
+
+
+def test_a_refutation_below_the_check_tolerance_is_told_apart():
+    # a window refuted by a verified certificate, then the same certificate as it would
+    # be with a relative margin below the check's 1e-9 (on the sliver of a deep 15 x 1000
+    # layer HiGHS's refutations had 3.5e-10): only a positive margin below the tolerance
+    # counts as refuted within tolerance; a negative one (no refutation) does not
+    import dataclasses
+
+    s, forces = _network(gl.slab(15, 60), 0.2)
+    z = 30
+    i = np.flatnonzero(s.problem.geometry.mask[z - 1])[0]
+    d = 0.3 * s._form.layer_mean[z]
+    a = [x.copy() for x in forces]
+    a[2][z - 1, i] += d
+    a[3][z - 1, i] -= d
+    win = HighsWindow(s._form, 2)
+    win.load(z, a, [])
+    assert win.feasible() is False and not win.refuted_within_tolerance()
+    chk = win.certificate
+    win.unverified = dataclasses.replace(chk, ok=False, relative=3.5e-10, margin=chk.margin * 3.5e-10 / chk.relative)
+    assert win.refuted_within_tolerance()
+    win.unverified = dataclasses.replace(chk, ok=False, relative=-1e-3, margin=-chk.margin)
+    assert not win.refuted_within_tolerance()
+    win.load(z, forces, [])
+    assert win.feasible() is True and not win.refuted_within_tolerance()

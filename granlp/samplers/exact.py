@@ -672,6 +672,12 @@ class ExactSampler(IndependentSampler):
             eff["lp_seconds"] += win.seconds - seconds
             if ok is False:  # proved by a verified Farkas certificate
                 return False, math.nan
+            if ok is None and win.refuted_within_tolerance():
+                # the window (a relaxation of the whole network) refuted up to round-off: the
+                # prefix is on the edge of the feasible set within the solvers' tolerance
+                eff["lp_undecided"] += 1
+                self._whole_budget(eff)
+                return False, math.nan
             if zt + depth >= D - 1:
                 break
         # the windows feasible: a completion from the last window's point (its first

@@ -315,6 +315,7 @@ class HighsWindow:
         self.hp = _import_highspy()
         self.form = form
         self.depth = int(depth)
+        self.unverified = None  # the last solve's certificate when it claimed infeasible and did not verify
         self.tol = float(tol)
         F = form
         D = F.problem.shape[0]
@@ -480,6 +481,7 @@ class HighsWindow:
         st = h.getModelStatus()
         M = hp.HighsModelStatus
         self.certificate = None
+        self.unverified = None
         if st == M.kOptimal:
             return True
         if st not in (M.kInfeasible, M.kUnboundedOrInfeasible, M.kUnknown):
@@ -492,7 +494,19 @@ class HighsWindow:
         if chk.ok:
             self.certificate = chk
             return False
+        self.unverified = chk
         return None
+
+    def refuted_within_tolerance(self):
+        """Whether the last undecided solve's certificate refutes the window by a margin below the check's tolerance.
+
+        Its margin is positive (``L(y) > R(y)``) but not by the relative ``1e-9``
+        that a proof needs: the window, a relaxation of the whole network, is
+        infeasible up to round-off, so the prefix lies on the edge of the feasible
+        set within that tolerance.
+        """
+        chk = self.unverified
+        return chk is not None and np.isfinite(chk.margin) and chk.margin > 0 and chk.relative > 0
 
     def recheck(self, i, values, rel_tol=1e-9):
         """The last verified certificate checked again with one fixed bead of layer ``z`` elsewhere.
