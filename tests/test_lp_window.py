@@ -6,6 +6,8 @@ its own matrices, and on a regular slab the model is passed to HiGHS once and on
 its bounds change from one position to the next.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -81,14 +83,11 @@ def test_raw_solution_refuses_unknown_status():
         RawSolution(status="maybe", raw_status="?")
 
 
-
 def test_a_refutation_below_the_check_tolerance_is_told_apart():
     # a window refuted by a verified certificate, then the same certificate as it would
     # be with a relative margin below the check's 1e-9 (on the sliver of a deep 15 x 1000
     # layer HiGHS's refutations had 3.5e-10): only a positive margin below the tolerance
     # counts as refuted within tolerance; a negative one (no refutation) does not
-    import dataclasses
-
     s, forces = _network(gl.slab(15, 60), 0.2)
     z = 30
     i = np.flatnonzero(s.problem.geometry.mask[z - 1])[0]

@@ -828,11 +828,14 @@ class ExactSampler(IndependentSampler):
         for zt in range(z - 1, max(z - 1 - (1 if deep else self.repair_layers), -1), -1):
             first, end = int(cum[zt]), int(cum[zt + 1])
             lo = max(first, proven)
-            if zt == z - 1 and memo is not None and memo[0] == z and self._local_half() > 0 and not deep:
+            # the band just above the dead end of the window repair (not the deep repair's):
+            # the compiled band, the memo, the witness's guess and the gallop apply there
+            near = zt == z - 1 and not deep
+            if near and memo is not None and memo[0] == z and self._local_half() > 0:
                 lo = max(lo, int(memo[1]))
             if end <= lo:
                 return None
-            if self._use_fast() and zt == z - 1 and not deep:
+            if self._use_fast() and near:
                 verdict, rep = self._compiled_band(z, lo, first, proven, start, direction, arrays, eff, known)
                 if verdict == "up":
                     continue  # the culprit is in the layer above
@@ -861,7 +864,7 @@ class ExactSampler(IndependentSampler):
             # regular lattice a compiled constructive witness first guesses the longest
             # prefix of layer z - 1 with a two-layer completion, and one LP tests the next
             hi, loaded = end, None
-            if zt == z - 1 and not self._general and z + 1 < self.problem.shape[0] and not deep:
+            if near and not self._general and z + 1 < self.problem.shape[0]:
                 k = int(last_witnessed(self._lat, self._win, start, direction, zt, tuple(arrays)))
                 eff["repair_witnesses"] += 1
                 if k >= 0 and first + k + 1 > lo:
@@ -876,7 +879,7 @@ class ExactSampler(IndependentSampler):
                         hi, loaded = lo + 1, lo + 1
                     else:
                         lo += 1
-            step = max(int(self._local_half()), 1) if (zt == z - 1 and not deep) else 1
+            step = max(int(self._local_half()), 1) if near else 1
             while hi - lo > 1:
                 # (wide: galloping up until a prefix is refuted, then bisection, as the compiled repair)
                 m = min(lo + step, hi) if (step > 1 and loaded is None and hi == end) else (lo + hi) // 2
