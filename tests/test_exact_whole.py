@@ -92,3 +92,30 @@ def test_highs_decides_what_clarabel_does_not_only_on_small_remainders(setup, mo
     assert calls == ["clarabel"]
     assert ok is False and math.isnan(w) and eff["lp_undecided"] == 1 and eff["lp_whole"] == 0
     s.whole_highs_beads = ExactSampler(pb).whole_highs_beads
+
+
+def test_the_central_point_of_a_window_gives_a_verified_completion(setup):
+    # the witness from the window's point furthest inside its free contact laws: the
+    # layers taken from it recomputed exactly, the rest by propagation; the prefix and
+    # everything above it unchanged, the network passes the shared checker
+    pb, s, forces = setup
+    D, W = pb.shape
+    start, direction = ExactSampler.visiting_order(np.random.default_rng(5), D, W)
+    orders, cum = s._orders(start, direction)
+    arrays = [a.copy() for a in forces]
+    arrays.append(arrays[2] - arrays[3])
+    arrays += [np.zeros(pb.shape), np.zeros(pb.shape)]
+    for zt, kt in ((2, 0), (4, 3), (7, 5)):
+        eff = s._new_effort()
+        info = {}
+        t = int(cum[zt]) + kt
+        work = s._window_witness(t, None, orders, cum, start, direction, np.random.default_rng(zt), arrays, eff,
+                                 central=True, info=info)
+        assert info["slack"] > 0
+        assert work is not None
+        assert check(Networks(pb, *work[:4], sampler="exact")).ok
+        keep = orders[zt][:kt]
+        for a, b in zip(work[:4], forces):
+            np.testing.assert_array_equal(a[:zt], b[:zt])
+            np.testing.assert_array_equal(a[zt, keep], b[zt, keep])
+        assert eff["lp_calls"] == 1

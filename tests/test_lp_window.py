@@ -105,3 +105,94 @@ def test_a_refutation_below_the_check_tolerance_is_told_apart():
     assert not win.refuted_within_tolerance()
     win.load(z, forces, [])
     assert win.feasible() is True and not win.refuted_within_tolerance()
+
+
+@pytest.mark.parametrize("case", ["slab", "disorder"])
+def test_persistent_ranges_match_a_fresh_window(case):
+    # the two-layer range model kept alive (primal simplex, warm from the last position)
+    # gives the p ranges of a window built fresh for each position, and its feasibility
+    # verdicts after a range are those of a feasibility problem (the objective reset)
+    geometry, mu = {"slab": (gl.slab(15, 60), 0.2), "disorder": (gl.slab(15, 40, disorder=3.0, disorder_seed=2), 0.3)}[case]
+    s, forces = _network(geometry, mu)
+    win = HighsWindow(s._form, 2, strategy=4)
+    mask = s.problem.geometry.mask
+    n_ranges = n_none = 0
+    for z, prefix, a in _positions(s, forces, 18, seed=4):
+        free = [i for i in np.flatnonzero(mask[z]) if i not in set(prefix)]
+        fresh = FreshWindow(s._form, z, z + 2, a)
+        for i in prefix:
+            fresh.fix(z, i, a[2][z, i], a[3][z, i])
+        expected = fresh.p_range(z, free[0])
+        win.load(z, a, prefix)
+        got = win.p_range(free[0])
+        assert (got is None) == (expected is None)
+        if got is None:
+            n_none += 1
+            continue
+        n_ranges += 1
+        scale = s._form.layer_mean[z]
+        assert got[0] <= got[1]
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-7 * scale)
+        win.load(z, a, prefix)
+        assert win.feasible() is True
+    assert n_ranges >= 6 and n_none >= 2
+    with pytest.raises(Exception, match="fixed"):
+        win.load(5, forces, [0])
+        win.p_range(0)
+
+
+def test_max_slack_point_goes_as_far_inside_as_the_bounds_allow():
+    import scipy.sparse as sp
+
+    from granlp.lp.backends.clarabel import max_slack_point
+
+    # x0 + x1 + x2 = 1, x >= 0: the point furthest inside is the centre, t = 1/3
+    model = {"A": sp.csr_matrix(np.ones((1, 3))), "row_lo": np.array([1.0]), "row_hi": np.array([1.0]),
+             "col_lo": np.zeros(3), "col_hi": np.full(3, np.inf), "free_cols": np.arange(3)}
+    x, t = max_slack_point(model)
+    np.testing.assert_allclose(x, [1 / 3] * 3, atol=1e-8)
+    assert t == pytest.approx(1 / 3, abs=1e-8)
+    # x2 fixed at 1: the others must be 0, no point strictly inside
+    model = dict(model, col_lo=np.array([0.0, 0.0, 1.0]), col_hi=np.array([np.inf, np.inf, 1.0]),
+                 free_cols=np.arange(2))
+    x, t = max_slack_point(model)
+    assert x[2] == 1.0 and abs(t) < 1e-8 and np.all(np.abs(x[:2]) < 1e-8)
+    # only x0 free of slack: it reaches 1 (x1 = 0)
+    model = dict(model, col_lo=np.zeros(3), col_hi=np.full(3, np.inf), free_cols=np.array([0]))
+    x, t = max_slack_point(model)
+    assert t == pytest.approx(1.0, abs=1e-8) and x[0] == pytest.approx(1.0, abs=1e-8)
+    # infeasible (x0 + x1 + x2 = -1 with x >= 0): the slack says by how much the bound
+    # of x0 must give way (t = -1); with no column to give way, no point at all
+    x, t = max_slack_point(dict(model, row_lo=np.array([-1.0]), row_hi=np.array([-1.0])))
+    assert t == pytest.approx(-1.0, abs=1e-8)
+    x, t = max_slack_point(dict(model, row_lo=np.array([-1.0]), row_hi=np.array([-1.0]), free_cols=np.arange(0)))
+    assert x is None and t == -np.inf
+
+
+def test_window_model_is_a_relaxation_of_the_whole_program():
+    # a network's own edge weights satisfy the window's rows, and the window below a
+    # prefix of a network drawn by the sampler has a point strictly inside every free law
+    from granlp.lp.backends.clarabel import max_slack_point
+    from granlp.lp.program import LinearProgram
+
+    s, forces = _network(gl.slab(15, 40), 0.2, seed=3)
+    lp = LinearProgram(s._form, backend="clarabel", purify=False)
+    F = s._form
+    x = np.concatenate([np.stack([f[F.bead_z, F.bead_i] for f in forces], axis=1)]).ravel()
+    for z, k in ((5, 0), (12, 7), (30, 14)):
+        fixed = np.zeros(s.problem.shape, dtype=bool)
+        fixed[:z] = True
+        fixed[z, :k] = True
+        m = lp.window_model(z, z + 6, fixed, forces)
+        A, b = m["A"], m["row_lo"]
+        # the network's edge weights: fixed columns as given, free ones from the network
+        from granlp.lp.formulation import edge_weights
+        cols = m["cols"]
+        kb = cols[::4] // 4
+        u = (edge_weights(F.slopes[kb], x.reshape(-1, 4)[kb]) / lp._d[4 * kb][:, None]).ravel()
+        assert np.abs(A @ u - b).max() < 1e-9 * max(1.0, np.abs(b).max())
+        fx = m["col_lo"] == m["col_hi"]
+        np.testing.assert_allclose(u[fx], m["col_lo"][fx], rtol=1e-12, atol=1e-12)
+        pt, t = max_slack_point(m)
+        assert pt is not None and t > 0
+        assert np.abs(A @ pt - b).max() < 1e-8 and pt[m["free_cols"]].min() >= t - 1e-9

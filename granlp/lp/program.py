@@ -177,6 +177,49 @@ class LinearProgram:
         self._fixed_x[k] = x
         self.version["bounds"] += 1
 
+    def window_model(self, z, zb, fixed, values):
+        """The equilibrium of layers ``z .. zb`` alone in edge form, as plain data (a relaxation of the whole program).
+
+        The rows of the beads of layers ``z .. zb`` and the columns (edge weights)
+        of layers ``z - 1 .. zb``, in the scaled units of :meth:`standard_form`; the
+        beads of ``fixed`` among them (layer ``z - 1`` must be) at ``values``.  The
+        layers below ``zb`` are left out: every point of the whole program restricted
+        to these columns is a point of the window.  Extra rows are not included.
+
+        Parameters
+        ----------
+        z, zb : int
+        fixed : array_like of bool, shape (depth, width)
+        values : tuple of four arrays (depth, width)
+            ``(q1, q2, s1, s2)`` of the fixed beads, physical units.
+
+        Returns
+        -------
+        dict
+            ``A`` (CSR), ``row_lo``, ``row_hi`` (equal: equalities), ``col_lo``,
+            ``col_hi`` (a fixed bead's edge weights as equal bounds, the others
+            ``[0, inf)``), ``free_cols`` (the free edge weights), ``cols`` (the
+            window's columns in :meth:`to_physical`'s numbering).
+        """
+        F = self.formulation
+        first = np.searchsorted(F.bead_z, [max(z - 1, 0), z, zb + 1])
+        ka, k0, k1 = (int(v) for v in first)
+        A = self._Aeq_u[3 * k0:3 * k1].tocsc()[:, 4 * ka:4 * k1].tocsr()
+        b = self._b_u[3 * k0:3 * k1]
+        n = 4 * (k1 - ka)
+        lo, hi = np.zeros(n), np.full(n, np.inf)
+        ks = np.arange(ka, k1)
+        fx = np.asarray(fixed, dtype=bool)[F.bead_z[ks], F.bead_i[ks]]
+        kf = ks[fx]
+        if kf.size:
+            x = np.stack([np.asarray(v, dtype=float)[F.bead_z[kf], F.bead_i[kf]] for v in values], axis=1)
+            u = np.maximum(edge_weights(F.slopes[kf], x), 0.0) / self._d[4 * kf][:, None]
+            c = (4 * (kf - ka)[:, None] + np.arange(4)).ravel()
+            lo[c] = hi[c] = u.ravel()
+        free = (4 * (ks[~fx] - ka)[:, None] + np.arange(4)).ravel()
+        return {"A": A, "row_lo": b, "row_hi": b, "col_lo": lo, "col_hi": hi, "free_cols": free,
+                "cols": np.arange(4 * ka, 4 * k1)}
+
     def fix_layers(self, k, values):
         """Fix every bead of the top ``k`` layers (``z < k``) to ``values`` (see :meth:`fix_beads`).
 

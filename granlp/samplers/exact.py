@@ -125,6 +125,7 @@ from .. import _kernels as K
 from ..equations import p_interval_k, p_interval_lin, vertex_base, vertex_split
 from ..errors import BuilderStalledError, InvalidParameterError, SolverError
 from ..lp.formulation import Formulation
+from ..lp.backends.clarabel import max_slack_point
 from ..lp.backends.highs import FreshWindow, HighsWindow
 from ..options import Option
 from .._kernels.exact_tail import transplant
@@ -253,6 +254,7 @@ class ExactSampler(IndependentSampler):
         self.witness_tries = 50
         self.witness_certify_layers = 4
         self.window_witness_layers = 4
+        self.central_witness = (6, 3)  # (window layers below the prefix's, layers taken from its point)
         self.repair_layers = 3  # layers above a dead end searched by the window repair
         self.max_repairs = 20  # repairs at one dead-end layer before the deep repair
         # a dead end the window repair does not settle: the band just above it bisected on the
@@ -295,6 +297,7 @@ class ExactSampler(IndependentSampler):
                                         "upper-right column = upper-left column + 1")
         self._form = Formulation(problem)
         self._windows = {}
+        self._edge_lp = None  # the whole program in edge form, for the windows of the central witness
         self._lat = K.lattice(problem, compact=problem.regular)
         self._win = window_record(self._form, self.window, self.rtol, self.max_sweeps)
 
@@ -304,6 +307,7 @@ class ExactSampler(IndependentSampler):
         state["_windows"] = {}
         state["_fast_orders"] = {}
         state["_fast"] = None
+        state["_edge_lp"] = None
         return state
 
     OPTIONS = (
@@ -496,22 +500,39 @@ class ExactSampler(IndependentSampler):
         eff["draws"] += int(ceff[0])
         return status != DEAD_END
 
-    def _window2_range(self, z, kk, start, direction, arrays, eff):
+    def _window2_range(self, z, kk, start, direction, arrays, eff, fresh=True):
         """LP interval over two layers of the bead at visiting position ``kk`` of layer ``z``.
 
         The beads before it in the layer are fixed at the ``p`` already drawn.  None
-        when the window has no point.
+        when the window has no point.  ``fresh``: a new :class:`WindowLP` for this
+        position, so that the interval depends on the position alone (it is a
+        sampling interval of ``method="certify"``); else the network's persistent
+        two-layer range model (a witness's interval: the same LP, warm from the
+        previous position, several times cheaper).
         """
         D = self.problem.shape[0]
-        lp = WindowLP(self._form, z, min(D - 1, z + 2), arrays[:4])
         order = self._layer_order(z, start, direction)
+        if fresh:
+            lp = WindowLP(self._form, z, min(D - 1, z + 2), arrays[:4])
+        else:
+            lp = self._window(2, ranges=True)
+            calls, seconds = lp.calls, lp.seconds
+            s1, s2 = arrays[2].copy(), arrays[3].copy()
         for i in order[:kk]:
             Sigma = self._own_box(z, i, arrays)[0]
             x1, x2 = vertex_split.py_func(Sigma, arrays[4][z, i])
-            lp.fix(z, i, x1, x2)
-        r = lp.p_range(z, order[kk])
-        eff["lp_calls"] += lp.calls
-        eff["lp_seconds"] += lp.seconds
+            if fresh:
+                lp.fix(z, i, x1, x2)
+            else:
+                s1[z, i], s2[z, i] = x1, x2
+        if fresh:
+            r = lp.p_range(z, order[kk])
+            calls, seconds = 0, 0.0
+        else:
+            lp.load(z, (arrays[0], arrays[1], s1, s2), order[:kk])
+            r = lp.p_range(order[kk])
+        eff["lp_calls"] += lp.calls - calls
+        eff["lp_seconds"] += lp.seconds - seconds
         eff["lp_intervals"] += 1
         return r
 
@@ -573,7 +594,7 @@ class ExactSampler(IndependentSampler):
                     rk = 0
                     continue
                 if status == NEED_LP:
-                    r = self._window2_range(z, kk, start, direction, work, eff)
+                    r = self._window2_range(z, kk, start, direction, work, eff, fresh=False)
                     if r is not None:
                         d = 1e-6 * max(r[1] - r[0], 0.0)
                         rk, ovr = kk, (r[0] + d, r[1] - d)
@@ -597,26 +618,41 @@ class ExactSampler(IndependentSampler):
         eff["witness_draws"] += int(keff[0]) + int(ckeff[0])
         return work if ok else None
 
-    def _window_witness(self, t, win, orders, cum, start, direction, aux, arrays, eff):
+    def _window_witness(self, t, win, orders, cum, start, direction, aux, arrays, eff, central=False, info=None):
         """A completion of the prefix of length ``t`` that starts from a window LP's point; or None.
 
-        ``win`` holds a feasible solve of the window below the prefix.  Its ``p`` of
-        the beads after the prefix in the window's first ``window_witness_layers``
-        layers are taken as they are, the forces recomputed from them exactly by the
-        beads' own equations (:func:`granlp._kernels.exact_tail.transplant`: a ``p``
-        just outside its interval by the LP's round-off is put inside it); the rest
-        is completed by propagation (:meth:`_complete`).  A witness, not a sample.
+        ``win`` holds a feasible solve of the window below the prefix.  The point:
+        HiGHS's solve of the window with every free contact law tightened by ``1e-7``
+        or, ``central``, the point of the window as far inside the free beads'
+        contact laws as it goes (:func:`~granlp.lp.backends.clarabel.max_slack_point`,
+        for a prefix whose completions all lie within a sliver thinner than that
+        tightening).  Its ``p`` of the beads after the prefix in the window's first
+        ``window_witness_layers`` layers are taken as they are, the forces recomputed
+        from them exactly by the beads' own equations
+        (:func:`granlp._kernels.exact_tail.transplant`: a ``p`` just outside its
+        interval by the LP's round-off is put inside it); the rest is completed by
+        propagation (:meth:`_complete`).  A witness, not a sample.  ``info``
+        (central): receives ``"slack"``, how far inside the point lies (``<= 0``:
+        nowhere strictly inside, within Clarabel's tolerance).
         """
         D = self.problem.shape[0]
         zt, kt = self._position(cum, t)
         z1 = min(D, zt + self.window_witness_layers)
-        calls, seconds = win.calls, win.seconds
-        inside = win.feasible_inside(1e-7)
-        eff["lp_calls"] += win.calls - calls
-        eff["lp_seconds"] += win.seconds - seconds
-        if not inside:
-            return None
-        zi, ii, pv = win.solution_p()
+        if central:
+            zi, ii, pv, slack = self._central_point(zt, orders[zt][:kt], arrays, eff)
+            if info is not None:
+                info["slack"] = slack
+            if zi is None:
+                return None
+            z1 = min(D, zt + self.central_witness[1])
+        else:
+            calls, seconds = win.calls, win.seconds
+            inside = win.feasible_inside(1e-7)
+            eff["lp_calls"] += win.calls - calls
+            eff["lp_seconds"] += win.seconds - seconds
+            if not inside:
+                return None
+            zi, ii, pv = win.solution_p()
         work = [a.copy() for a in arrays]
         keep = np.zeros(self.problem.shape[1], dtype=bool)
         keep[orders[zt][:kt]] = True
@@ -624,17 +660,60 @@ class ExactSampler(IndependentSampler):
         sel &= ~((zi == zt) & keep[ii])
         work[4][zi[sel], ii[sel]] = pv[sel]
         zf, _ = transplant(self._lat, *work[:5], work[4], zt, z1, keep, 0.0, 1e-6)
+        if central and zt < zf < z1:
+            z1 = zf  # (the layers rebuilt exactly kept, the rest by propagation)
         if zf < z1:
             return None
         if z1 == D:
             return work
         return self._complete(int(cum[z1]), orders, cum, start, direction, aux, work, eff)
 
-    def _window(self, depth):
-        """The persistent window model of ``depth`` layers below the first (built once per sampler)."""
-        win = self._windows.get(depth)
+    def _central_point(self, zt, prefix, arrays, eff):
+        """``p`` of a point of the window below a prefix as far inside its free contact laws as it goes.
+
+        The equilibrium of layers ``zt .. zt + central_witness[0]`` in edge form
+        (:meth:`granlp.lp.LinearProgram.window_model`; the layers above and the beads
+        ``prefix`` of layer ``zt`` fixed), every free edge weight ``>= t`` with ``t``
+        maximised, by Clarabel (:func:`~granlp.lp.backends.clarabel.max_slack_point`).
+        Returns ``(z, i, p, t)``: the window's beads (as
+        :meth:`HighsWindow.solution_p`) and the slack reached; ``(None, None, None,
+        -inf)`` when Clarabel does not solve it.  A solver's point, not a proof.
+        """
+        from ..lp.program import LinearProgram
+
+        D = self.problem.shape[0]
+        F = self._form
+        if self._edge_lp is None:
+            self._edge_lp = LinearProgram(F, backend="clarabel", purify=False)
+        lp = self._edge_lp
+        t0 = time.perf_counter()
+        fixed = np.zeros(self.problem.shape, dtype=bool)
+        fixed[:zt] = True
+        fixed[zt, prefix] = True
+        zb = min(D - 1, zt + self.central_witness[0])
+        model = lp.window_model(zt, zb, fixed, arrays[:4])
+        u, slack = max_slack_point(model)
+        eff["lp_calls"] += 1
+        eff["lp_seconds"] += time.perf_counter() - t0
+        if u is None:
+            return None, None, None, -math.inf
+        full = np.zeros(F.n_vars)
+        full[model["cols"]] = u
+        q1, q2, s1, s2 = F.to_arrays(lp.to_physical(full))
+        sel = (F.bead_z >= zt) & (F.bead_z <= zb)
+        zi, ii = F.bead_z[sel], F.bead_i[sel]
+        return zi, ii, (s1 - s2)[zi, ii], slack
+
+    def _window(self, depth, ranges=False):
+        """The persistent window model of ``depth`` layers below the first (built once per network).
+
+        ``ranges``: the model of :meth:`HighsWindow.p_range` (primal simplex, an
+        objective), apart from the feasibility models of the membership tests.
+        """
+        key = ("ranges", depth) if ranges else depth
+        win = self._windows.get(key)
         if win is None:
-            win = self._windows[depth] = HighsWindow(self._form, depth)
+            win = self._windows[key] = HighsWindow(self._form, depth, strategy=4 if ranges else 1)
         return win
 
     def _member(self, t, orders, cum, start, direction, aux, arrays, eff):
@@ -683,11 +762,21 @@ class ExactSampler(IndependentSampler):
         # the windows feasible: a completion from the last window's point (its first
         # layers, recomputed exactly), then one whose first layers use the exact
         # two-layer window (its certificates need 60 degrees)
-        done = self._window_witness(t, win, orders, cum, start, direction, aux, arrays, eff)
-        if done is not None:
-            eff["witnesses"] += 1
-            eff["window_witnesses"] += 1
-            return True, float(done[4][zt, bead])
+        info = {}
+        for central in (False, True):
+            done = self._window_witness(t, win, orders, cum, start, direction, aux, arrays, eff, central=central,
+                                        info=info)
+            if done is not None:
+                eff["witnesses"] += 1
+                eff["window_witnesses"] += 1
+                return True, float(done[4][zt, bead])
+        if not info.get("slack", 1.0) > 0:
+            # no point of the window (a relaxation of the whole network) lies strictly inside
+            # the free beads' contact laws: the prefix is on the edge of the feasible set
+            # within Clarabel's tolerance
+            eff["lp_undecided"] += 1
+            self._whole_budget(eff)
+            return False, math.nan
         if not self._general and zt + 2 < D - 1:
             done = self._complete(t, orders, cum, start, direction, aux, arrays, eff, certify=True)
             if done is not None:

@@ -27,7 +27,8 @@ import scipy.sparse as sp
 from ...errors import SolverError
 from . import RawSolution, stale
 
-__all__ = ["ClarabelBackend", "ClarabelSettings", "FormSolver", "conic_rows", "row_multipliers", "solve_form"]
+__all__ = ["ClarabelBackend", "ClarabelSettings", "FormSolver", "conic_rows", "max_slack_point", "row_multipliers",
+           "solve_form"]
 
 _OPTIMAL = ("Solved", "AlmostSolved")
 _INFEASIBLE = ("PrimalInfeasible", "AlmostPrimalInfeasible")
@@ -119,6 +120,74 @@ def row_multipliers(z, m, mapping):
     y[hi_rows] += z[off_hi: off_hi + hi_rows.size]
     y[lo_rows] -= z[off_lo: off_lo + lo_rows.size]
     return y
+
+
+def max_slack_point(model, tol=1e-10, max_iter=200):
+    """A point of a small LP as far inside the chosen bounds as it goes: ``max t`` with those columns ``>= t``.
+
+    ``model`` is plain data (:meth:`granlp.lp.LinearProgram.window_model`): rows
+    ``row_lo <= A x <= row_hi``, columns ``col_lo <= x <= col_hi`` (fixed where
+    equal).  Every column of ``free_cols`` (its ``col_lo`` finite) gets ``x_j -
+    col_lo_j >= t``, and ``t <= 1``; the rest stays as it is.  In the edge form the
+    columns are the edge weights of the contact cones, so ``t`` is how far inside
+    every contact law of the free beads the point lies.  Solved by Clarabel's interior point.
+    The point is a solver's point, within its tolerance, not a proof: a start for a
+    witness that is then rebuilt exactly.
+
+    Returns
+    -------
+    x : numpy.ndarray or None
+        The point (every column), None when Clarabel does not solve the problem.
+    t : float
+        The slack reached (scaled units; ``<= 0``: no point strictly inside; ``< 0``:
+        the bounds must give way by ``-t`` for a point).
+    """
+    import clarabel as cl
+
+    A = sp.csr_matrix(model["A"])
+    m, n = A.shape
+    clo, chi = np.asarray(model["col_lo"], dtype=float), np.asarray(model["col_hi"], dtype=float)
+    rlo, rhi = np.asarray(model["row_lo"], dtype=float), np.asarray(model["row_hi"], dtype=float)
+    fix = clo == chi
+    free = np.flatnonzero(~fix)
+    nf = free.size
+    x0 = np.where(fix, clo, 0.0)
+    shift = A @ x0  # the fixed columns' part of every row
+    Af = A[:, free]
+    eq = np.flatnonzero(rlo == rhi)
+    lo_rows = np.flatnonzero(np.isfinite(rlo) & (rlo != rhi))
+    hi_rows = np.flatnonzero(np.isfinite(rhi) & (rlo != rhi))
+    lo_cols = np.flatnonzero(np.isfinite(clo[free]))
+    cslack = np.zeros(n, dtype=bool)
+    cslack[np.asarray(model["free_cols"], dtype=np.int64)] = True
+    cslack = cslack[free][lo_cols].astype(float)[:, None]
+    hi_cols = np.flatnonzero(np.isfinite(chi[free]))
+    I = sp.identity(nf, format="csr")
+    blocks = [sp.hstack([Af[eq], sp.csr_matrix((eq.size, 1))]),
+              sp.hstack([-Af[lo_rows], sp.csr_matrix((lo_rows.size, 1))]),
+              sp.hstack([Af[hi_rows], sp.csr_matrix((hi_rows.size, 1))]),
+              sp.hstack([-I[lo_cols], sp.csr_matrix(cslack)]),
+              sp.hstack([I[hi_cols], sp.csr_matrix((hi_cols.size, 1))]),
+              sp.csr_matrix(([1.0], ([0], [nf])), shape=(1, nf + 1))]
+    b = np.concatenate([rlo[eq] - shift[eq], -(rlo[lo_rows] - shift[lo_rows]), rhi[hi_rows] - shift[hi_rows],
+                        -clo[free][lo_cols], chi[free][hi_cols], [1.0]])
+    Ac = sp.vstack(blocks).tocsc()
+    q = np.zeros(nf + 1)
+    q[-1] = -1.0
+    st = cl.DefaultSettings()
+    st.verbose = False
+    st.max_iter = int(max_iter)
+    st.direct_solve_method = "qdldl"
+    for k in ("tol_gap_abs", "tol_gap_rel", "tol_feas", "tol_ktratio"):
+        setattr(st, k, float(tol))
+    sol = cl.DefaultSolver(sp.csc_matrix((nf + 1, nf + 1)), q, Ac, b,
+                           [cl.ZeroConeT(int(eq.size)), cl.NonnegativeConeT(int(Ac.shape[0] - eq.size))], st).solve()
+    if str(sol.status).split(".")[-1] not in _OPTIMAL:
+        return None, -np.inf
+    v = np.asarray(sol.x, dtype=float)
+    x = x0.copy()
+    x[free] = v[:nf]
+    return x, float(v[nf])
 
 
 class FormSolver:

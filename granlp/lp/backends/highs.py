@@ -289,6 +289,10 @@ class HighsWindow:
         Layers below the first one (``zb = z + depth``, clipped to the last layer).
     tol : float
         HiGHS primal and dual feasibility tolerance (scaled units).
+    strategy : int
+        HiGHS's ``simplex_strategy``: 1 (dual simplex, the default: feasibility
+        verdicts after bound changes) or 4 (primal simplex: repeated ranges of
+        :meth:`p_range`, where the objective changes and the basis stays feasible).
 
     Attributes
     ----------
@@ -311,10 +315,11 @@ class HighsWindow:
     "maybe".
     """
 
-    def __init__(self, form, depth, tol=1e-9):
+    def __init__(self, form, depth, tol=1e-9, strategy=1):
         self.hp = _import_highspy()
         self.form = form
         self.depth = int(depth)
+        self.strategy = int(strategy)
         self.unverified = None  # the last solve's certificate when it claimed infeasible and did not verify
         self.tol = float(tol)
         F = form
@@ -372,10 +377,11 @@ class HighsWindow:
         self.h = new_highs(hp)
         h = self.h
         for k, v in (("output_flag", False), ("log_to_console", False), ("presolve", "off"), ("solver", "simplex"),
-                     ("simplex_strategy", 1), ("threads", 1), ("primal_feasibility_tolerance", self.tol),
-                     ("dual_feasibility_tolerance", self.tol)):
+                     ("simplex_strategy", self.strategy), ("threads", 1),
+                     ("primal_feasibility_tolerance", self.tol), ("dual_feasibility_tolerance", self.tol)):
             h.setOptionValue(k, v)
         pass_model(h, hp, A, np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(m), np.zeros(m))
+        self._cost_cols = np.zeros(0, dtype=np.int32)
         self.passes += 1
 
     def _layer(self, z, ka, k0, k1):
@@ -474,6 +480,7 @@ class HighsWindow:
         hp = self.hp
         h = self.h
         self._push()
+        self._zero_cost()
         t0 = time.perf_counter()
         h.run()
         self.seconds += time.perf_counter() - t0
@@ -496,6 +503,51 @@ class HighsWindow:
             return False
         self.unverified = chk
         return None
+
+    def _zero_cost(self):
+        """The objective back to zero (a feasibility problem) after :meth:`p_range`."""
+        if self._cost_cols.size:
+            self.h.changeColsCost(self._cost_cols.size, self._cost_cols, np.zeros(self._cost_cols.size))
+            self._cost_cols = np.zeros(0, dtype=np.int32)
+
+    def p_range(self, i):
+        """``(min, max)`` of ``p = s1 - s2`` of the free bead ``(z, i)`` of the loaded window; None if it has no point.
+
+        Two solves (minimise, then maximise), warm from the model's last basis.  The
+        values are HiGHS's optima within its tolerance, not proofs: a range to draw a
+        witness from, not a bound that sampling relies on.
+
+        Parameters
+        ----------
+        i : int
+            Column of a bead of the loaded layer ``z`` that is not fixed.
+
+        Returns
+        -------
+        (float, float) or None
+            In units of the bead weight.
+        """
+        z, m, ka, k0, k1, fixed, forces = self._state
+        k = int(self.form.bead_index[z, i]) - ka
+        if fixed[k + ka]:
+            raise SolverError(f"bead ({z}, {i}) is fixed in the window")
+        hp, h = self.hp, self.h
+        self._push()
+        self._zero_cost()
+        cols = np.array([4 * k + 2, 4 * k + 3], dtype=np.int32)
+        h.changeColsCost(2, cols, np.array([1.0, -1.0]))
+        self._cost_cols = cols
+        out = []
+        for sense in (hp.ObjSense.kMinimize, hp.ObjSense.kMaximize):
+            h.changeObjectiveSense(sense)
+            t0 = time.perf_counter()
+            h.run()
+            self.seconds += time.perf_counter() - t0
+            self.calls += 1
+            if h.getModelStatus() != hp.HighsModelStatus.kOptimal:
+                return None
+            out.append(m * h.getInfo().objective_function_value)
+        return out[0], out[1]
 
     def refuted_within_tolerance(self):
         """Whether the last undecided solve's certificate refutes the window by a margin below the check's tolerance.
@@ -567,6 +619,7 @@ class HighsWindow:
         inf = self.hp.kHighsInf
         h = self.h
         self._push()
+        self._zero_cost()
         h.changeRowsBounds(rows.size, rows, np.full(rows.size, float(delta)), np.full(rows.size, inf))
         t0 = time.perf_counter()
         h.run()
