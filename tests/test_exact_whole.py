@@ -119,23 +119,3 @@ def test_the_central_point_of_a_window_gives_a_verified_completion(setup):
             np.testing.assert_array_equal(a[:zt], b[:zt])
             np.testing.assert_array_equal(a[zt, keep], b[zt, keep])
         assert eff["lp_calls"] == 1
-
-
-def test_the_whole_lp_budget_counts_whole_network_solves_only(setup):
-    # an attempt is abandoned after max_whole_lps whole-network solves; tests settled
-    # (or left undecided) at a window cost none and do not count
-    from granlp.samplers.exact import _Restart
-
-    pb, _, forces = setup
-    s = ExactSampler(pb)
-    s.max_whole_lps = 1
-    eff = s._new_effort()
-    eff["lp_undecided"] += 5  # (undecided at a window)
-    s._whole_budget(eff)
-    for _ in range(2):
-        s._whole_member(_prefix(pb, 4, 3), 4, 3, forces, eff)
-    assert s._whole_solves == 2
-    with pytest.raises(_Restart):
-        s._whole_budget(eff)
-    s._whole_lps_at = s._whole_solves  # (a new attempt)
-    s._whole_budget(eff)

@@ -273,16 +273,13 @@ class ExactSampler(IndependentSampler):
         self._fast_orders = {}
         # a network is drawn again from its first layer (its random stream going on) when
         # its rejections exceed max_fallbacks or its membership tests needed more than
-        # max_whole_lps whole-network solves (a history that reached a sliver of the polytope
-        # thinner than the solvers' tolerance); BuilderStalledError after max_restarts.
-        # Tests decided at a window (undecided ones included) cost no whole-network solve
-        # and do not count
+        # max_whole_lps whole-network LPs (a history that reached a sliver of the polytope
+        # thinner than the solvers' tolerance); BuilderStalledError after max_restarts
         self.max_whole_lps = 20
         # a whole-network membership LP that Clarabel does not settle goes to HiGHS only when
         # at most this many beads are free (HiGHS took over 5 minutes on 15 x 1500 free layers)
         self.whole_highs_beads = 3000
         self.max_restarts = 3
-        self._whole_solves = 0  # whole-network solves of membership tests (all networks)
         self._whole_lps_at = self._rejections_at = 0  # the counts when the current attempt began
         self.last_rejections = []
         self.last_repairs = []
@@ -758,13 +755,13 @@ class ExactSampler(IndependentSampler):
                 # the window (a relaxation of the whole network) refuted up to round-off: the
                 # prefix is on the edge of the feasible set within the solvers' tolerance
                 eff["lp_undecided"] += 1
+                self._whole_budget(eff)
                 return False, math.nan
             if zt + depth >= D - 1:
                 break
         # the windows feasible: a completion from the last window's point (its first
-        # layers, recomputed exactly), then from the window's point furthest inside its
-        # free contact laws, then one whose first layers use the exact two-layer window
-        # (its certificates need 60 degrees)
+        # layers, recomputed exactly), then one whose first layers use the exact
+        # two-layer window (its certificates need 60 degrees)
         info = {}
         for central in (False, True):
             done = self._window_witness(t, win, orders, cum, start, direction, aux, arrays, eff, central=central,
@@ -778,6 +775,7 @@ class ExactSampler(IndependentSampler):
             # the free beads' contact laws: the prefix is on the edge of the feasible set
             # within Clarabel's tolerance
             eff["lp_undecided"] += 1
+            self._whole_budget(eff)
             return False, math.nan
         if not self._general and zt + 2 < D - 1:
             done = self._complete(t, orders, cum, start, direction, aux, arrays, eff, certify=True)
@@ -815,7 +813,6 @@ class ExactSampler(IndependentSampler):
         """
         from ..lp.program import LinearProgram
 
-        self._whole_solves += 1
         lp = LinearProgram(self._form, backend="clarabel", purify=False)
         lp.fix_beads(fixed, arrays[:4])
         eff["lp_calls"] += 1
@@ -879,8 +876,8 @@ class ExactSampler(IndependentSampler):
             raise _Restart("rejection budget exhausted")
 
     def _whole_budget(self, eff):
-        """Abandon the attempt (:class:`_Restart`) once it has needed more than ``max_whole_lps`` whole-network solves."""
-        if self._whole_solves > self._whole_lps_at + self.max_whole_lps:
+        """Abandon the attempt (:class:`_Restart`) once it has needed more than ``max_whole_lps`` whole-network LPs."""
+        if eff["lp_whole"] + eff["lp_undecided"] > self._whole_lps_at + self.max_whole_lps:
             raise _Restart("whole-network LP budget exhausted")
 
     def _repair(self, z, proven, orders, cum, start, direction, arrays, eff, known=None, memo=None, deep=0):
@@ -1378,7 +1375,7 @@ class ExactSampler(IndependentSampler):
         ss = seed_sequence(seed)
         rng = np.random.default_rng(ss)
         eff = self._new_effort()
-        self._whole_lps_at, self._rejections_at = self._whole_solves, 0
+        self._whole_lps_at = self._rejections_at = 0
         try:
             self._build_exact(rng, start, direction, arrays, eff, t0=int(t))
         except _Restart as e:
@@ -1532,7 +1529,7 @@ class ExactRejection:
         restart rate in total variation, which the effort record counts.
         """
         for attempt in range(sampler.max_restarts + 1):
-            sampler._whole_lps_at = sampler._whole_solves
+            sampler._whole_lps_at = eff["lp_whole"] + eff["lp_undecided"]
             sampler._rejections_at = eff["rejections"]
             try:
                 sampler._build_exact(rng, start, direction, arrays, eff)
