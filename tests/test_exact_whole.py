@@ -52,12 +52,18 @@ def test_a_perturbed_lp_point_is_recomputed_into_a_verified_completion(setup):
         np.testing.assert_array_equal(a, b)
 
 
-def test_a_prefix_of_a_network_is_proved_a_member_by_the_whole_network_lp(setup):
+def test_a_prefix_of_a_network_is_proved_a_member_by_the_whole_network_lp(setup, monkeypatch):
     pb, s, forces = setup
+    calls = []
+    real = LinearProgram.feasible
+    monkeypatch.setattr(LinearProgram, "feasible", lambda self, **kw: calls.append(1) or real(self, **kw))
     eff = s._new_effort()
     ok, w = s._whole_member(_prefix(pb, 4, 3), 4, 3, forces, eff)
     assert ok and np.isfinite(w)
     assert eff["lp_whole"] == 1 and eff["lp_witnesses"] == 1 and eff["lp_undecided"] == 0
+    # settled by the remaining network's point furthest inside (the fixed beads' rows left
+    # out), without a solve of the whole program
+    assert calls == [] and eff["lp_calls"] == 1
 
 
 def _clarabel_unsettled(monkeypatch, calls):
@@ -78,12 +84,14 @@ def test_highs_decides_what_clarabel_does_not_only_on_small_remainders(setup, mo
     free = int((~fixed).sum())
     calls = []
     _clarabel_unsettled(monkeypatch, calls)
+    # (the remaining network's point furthest inside not found either)
+    monkeypatch.setattr(s, "_max_slack", lambda *a: (None, -np.inf, None))
     # small remainder: HiGHS decides (the prefix of a network: a member)
     s.whole_highs_beads = free
     eff = s._new_effort()
     ok, w = s._whole_member(fixed, 4, 3, forces, eff)
     assert calls == ["clarabel", "highs"]
-    assert ok and np.isfinite(w) and eff["lp_undecided"] == 0 and eff["lp_calls"] == 2
+    assert ok and np.isfinite(w) and eff["lp_undecided"] == 0 and eff["lp_calls"] == 3
     # over the limit: HiGHS is not called and the test counts as undecided (False)
     calls.clear()
     s.whole_highs_beads = free - 1

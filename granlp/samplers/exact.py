@@ -644,7 +644,8 @@ class ExactSampler(IndependentSampler):
                 info["slack"] = slack
             if zi is None:
                 return None
-            z1 = min(D, zt + self.central_witness[1])
+            # (its first layers; all of them when the window reaches the bottom)
+            z1 = D if zt + self.central_witness[0] >= D - 1 else min(D, zt + self.central_witness[1])
         else:
             calls, seconds = win.calls, win.seconds
             inside = win.feasible_inside(1e-7)
@@ -679,30 +680,39 @@ class ExactSampler(IndependentSampler):
         :meth:`HighsWindow.solution_p`) and the slack reached; ``(None, None, None,
         -inf)`` when Clarabel does not solve it.  A solver's point, not a proof.
         """
-        from ..lp.program import LinearProgram
-
         D = self.problem.shape[0]
         F = self._form
-        if self._edge_lp is None:
-            self._edge_lp = LinearProgram(F, backend="clarabel", purify=False)
-        lp = self._edge_lp
         t0 = time.perf_counter()
         fixed = np.zeros(self.problem.shape, dtype=bool)
         fixed[:zt] = True
         fixed[zt, prefix] = True
         zb = min(D - 1, zt + self.central_witness[0])
-        model = lp.window_model(zt, zb, fixed, arrays[:4])
-        u, slack = max_slack_point(model)
+        u, slack, model = self._max_slack(zt, zb, fixed, arrays)
         eff["lp_calls"] += 1
         eff["lp_seconds"] += time.perf_counter() - t0
         if u is None:
             return None, None, None, -math.inf
-        full = np.zeros(F.n_vars)
-        full[model["cols"]] = u
-        q1, q2, s1, s2 = F.to_arrays(lp.to_physical(full))
+        q1, q2, s1, s2 = self._edge_forces(model, u)
         sel = (F.bead_z >= zt) & (F.bead_z <= zb)
         zi, ii = F.bead_z[sel], F.bead_i[sel]
         return zi, ii, (s1 - s2)[zi, ii], slack
+
+    def _max_slack(self, zt, zb, fixed, arrays):
+        """:func:`max_slack_point` of the layers ``zt .. zb`` in edge form; ``(u, t, model)``."""
+        from ..lp.program import LinearProgram
+
+        if self._edge_lp is None:
+            self._edge_lp = LinearProgram(self._form, backend="clarabel", purify=False)
+        model = self._edge_lp.window_model(zt, zb, fixed, arrays[:4])
+        u, slack = max_slack_point(model)
+        return u, slack, model
+
+    def _edge_forces(self, model, u):
+        """The physical ``(q1, q2, s1, s2)`` arrays of a point ``u`` of a :meth:`_max_slack` model (zero elsewhere)."""
+        F = self._form
+        full = np.zeros(F.n_vars)
+        full[model["cols"]] = u
+        return F.to_arrays(self._edge_lp.to_physical(full))
 
     def _window(self, depth, ranges=False):
         """The persistent window model of ``depth`` layers below the first (built once per network).
@@ -777,7 +787,8 @@ class ExactSampler(IndependentSampler):
             eff["lp_undecided"] += 1
             self._whole_budget(eff)
             return False, math.nan
-        if not self._general and zt + 2 < D - 1:
+        if not self._general and zt + 4 * self.central_witness[0] < D - 1:
+            # (on a remaining network of a few windows the whole-network test is the cheaper)
             done = self._complete(t, orders, cum, start, direction, aux, arrays, eff, certify=True)
             if done is not None:
                 eff["witnesses"] += 1
@@ -813,6 +824,19 @@ class ExactSampler(IndependentSampler):
         """
         from ..lp.program import LinearProgram
 
+        # the point of the remaining network furthest inside its free contact laws (the
+        # rows of the fixed beads left out: a smaller program)
+        u, _, model = self._max_slack(zt, self.problem.shape[0] - 1, fixed, arrays)
+        eff["lp_calls"] += 1
+        if u is not None:
+            forces = [np.array(a, dtype=float) for a in arrays[:4]]
+            for a, b in zip(forces, self._edge_forces(model, u)):
+                a[~fixed] = b[~fixed]
+            net = self._lp_witness(forces, zt, fixed[zt])
+            if net is not None:
+                eff["lp_whole"] += 1
+                eff["lp_witnesses"] += 1
+                return True, float(net[4][zt, bead])
         lp = LinearProgram(self._form, backend="clarabel", purify=False)
         lp.fix_beads(fixed, arrays[:4])
         eff["lp_calls"] += 1
@@ -1131,6 +1155,32 @@ class ExactSampler(IndependentSampler):
             return None
         return (lo, c) if e == hi else (c, hi)
 
+    def _handover_cut(self, b, orders, cum, arrays, eff, lo, hi, w):
+        """The proposal interval ``(lo, hi)`` of draw ``b``, refuted at the membership tests, cut by a window's certificate.
+
+        When a window of 2 or 6 layers below the prefix through draw ``b`` is
+        infeasible with a verified certificate, that certificate refutes a whole
+        segment of the draw's values (:meth:`_refuted_segment`, as the window repair
+        does), which is removed; the interval left still contains the draw's
+        whole-network interval ``I``.  ``w`` is a value known to lie in ``I``: a cut
+        that would remove it (round-off) is not made.
+        """
+        zb, kb = self._position(cum, b)
+        i = orders[zb][kb]
+        for depth in (2, 6):
+            win = self._window(depth)
+            calls, seconds = win.calls, win.seconds
+            win.load(zb, arrays[:4], orders[zb][:kb + 1])
+            ok = win.feasible()
+            eff["lp_calls"] += win.calls - calls
+            eff["lp_seconds"] += win.seconds - seconds
+            if ok is False:
+                cut = self._refuted_segment(win, zb, i, arrays)
+                if isinstance(cut, tuple) and cut[0] <= w <= cut[1]:
+                    return max(lo, cut[0]), min(hi, cut[1])
+                return lo, hi
+        return lo, hi
+
     def _first_outside(self, good, bad, w_good, orders, cum, start, direction, aux, arrays, eff):
         """The first draw outside its exact interval, between two prefix lengths.
 
@@ -1252,6 +1302,7 @@ class ExactSampler(IndependentSampler):
                         hi = x
                     else:
                         lo = x
+                    lo, hi = self._handover_cut(b, orders, cum, arrays, eff, lo, hi, w)
                     if hi - lo > 1e-9 * width0 or not history:
                         break  # (also when the witness value lies outside the window's interval)
                     # the interval of draw b has shrunk to a point within round-off around
