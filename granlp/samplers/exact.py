@@ -633,7 +633,7 @@ class ExactSampler(IndependentSampler):
         interval by the LP's round-off is put inside it); the rest is completed by
         propagation (:meth:`_complete`).  A witness, not a sample.  ``info``
         (central): receives ``"slack"``, how far inside the point lies (``<= 0``:
-        nowhere strictly inside, within Clarabel's tolerance).
+        nowhere strictly inside, within Clarabel's tolerance; NaN: not solved).
         """
         D = self.problem.shape[0]
         zt, kt = self._position(cum, t)
@@ -678,7 +678,7 @@ class ExactSampler(IndependentSampler):
         maximised, by Clarabel (:func:`~granlp.lp.backends.clarabel.max_slack_point`).
         Returns ``(z, i, p, t)``: the window's beads (as
         :meth:`HighsWindow.solution_p`) and the slack reached; ``(None, None, None,
-        -inf)`` when Clarabel does not solve it.  A solver's point, not a proof.
+        nan)`` when Clarabel does not solve it.  A solver's point, not a proof.
         """
         D = self.problem.shape[0]
         F = self._form
@@ -691,7 +691,7 @@ class ExactSampler(IndependentSampler):
         eff["lp_calls"] += 1
         eff["lp_seconds"] += time.perf_counter() - t0
         if u is None:
-            return None, None, None, -math.inf
+            return None, None, None, math.nan
         q1, q2, s1, s2 = self._edge_forces(model, u)
         sel = (F.bead_z >= zt) & (F.bead_z <= zb)
         zi, ii = F.bead_z[sel], F.bead_i[sel]
@@ -736,8 +736,12 @@ class ExactSampler(IndependentSampler):
         previous test; infeasible, with its Farkas certificate verified, proves the
         contrary); when both are feasible, a completion whose first layers are the
         6-layer window's point with every free contact law tightened by ``1e-7``,
-        recomputed exactly (:meth:`_window_witness`, proves ``ok``), then one whose
-        first layers use the exact two-layer window (proves ``ok``); the whole
+        recomputed exactly (:meth:`_window_witness`, proves ``ok``), then the same
+        from the 6-layer window's point furthest inside its free contact laws (when
+        that point has no positive slack the prefix is on the edge of the feasible set
+        within tolerance: ``lp_undecided``, counted as ``False``), then one whose
+        first layers use the exact two-layer window (proves ``ok``; skipped when at
+        most ``4 * central_witness[0]`` layers remain); the whole
         remaining network (:meth:`_whole_member`: Clarabel, its point checked or
         recomputed exactly, or its Farkas certificate verified; HiGHS on small
         remainders when Clarabel does not settle it; a test no answer settles counts
@@ -780,7 +784,7 @@ class ExactSampler(IndependentSampler):
                 eff["witnesses"] += 1
                 eff["window_witnesses"] += 1
                 return True, float(done[4][zt, bead])
-        if not info.get("slack", 1.0) > 0:
+        if info.get("slack", 1.0) <= 0:
             # no point of the window (a relaxation of the whole network) lies strictly inside
             # the free beads' contact laws: the prefix is on the edge of the feasible set
             # within Clarabel's tolerance
@@ -805,6 +809,10 @@ class ExactSampler(IndependentSampler):
     def _whole_member(self, fixed, zt, bead, arrays, eff):
         """The membership test on the whole remaining network (the beads not in ``fixed`` free).
 
+        First the point of the remaining network (every layer below the prefix, the
+        rows of the fixed beads left out) furthest inside its free contact laws
+        (:func:`~granlp.lp.backends.clarabel.max_slack_point`), through
+        :meth:`_lp_witness`; a point proves ``ok`` only, so then the whole program.
         Clarabel first (an interior point is witness enough): its point passes the
         shared checker, or its ``p`` below the prefix recomputed exactly by the
         beads' own equations (:func:`granlp._kernels.exact_tail.transplant`, a ``p``
