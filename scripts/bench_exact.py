@@ -70,6 +70,26 @@ def _verified_seconds(sampler, count, seed):
     return np.array(times), gl.Networks.concatenate(nets)
 
 
+def _paired_seconds(samplers, count, seed):
+    """CPU seconds per verified network of several samplers, network ``k`` of each timed one after the other.
+
+    As :func:`_verified_seconds`, with the samplers' networks of the same seed
+    interleaved: a drift of the machine's speed during the row (other jobs, clock
+    changes) weighs on all of them alike, so their ratio is steadier than with each
+    sampler timed in a block of its own.  Returns one ``(times, networks)`` per sampler.
+    """
+    gens = [s.sample(count, seed) for s in samplers]
+    times = [[] for _ in samplers]
+    nets = [[] for _ in samplers]
+    for _ in range(count):
+        for j, g in enumerate(gens):
+            t0 = time.process_time()
+            net = next(g)
+            times[j].append(time.process_time() - t0)
+            nets[j].append(net)
+    return [(np.array(t), gl.Networks.concatenate(n)) for t, n in zip(times, nets)]
+
+
 def _mean_se(t):
     """Mean of per-network seconds and its standard error (``nan`` for one network)."""
     return float(np.mean(t)), (float(np.std(t, ddof=1) / np.sqrt(t.size)) if t.size > 1 else math.nan)
@@ -82,11 +102,21 @@ def table_row(width, depth, mu, n_exact, n_faithful, seed):
     pb = gl.Problem.create(gl.slab(width, depth), mu)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        tf, _ = _verified_seconds(gl.SequentialBuilder(pb), n_faithful, seed)
-        te, nets = _verified_seconds(ExactSampler(pb), n_exact, seed)
+        if n_exact == n_faithful:
+            # (paired: network k of both samplers timed one after the other)
+            (tf, _), (te, nets) = _paired_seconds([gl.SequentialBuilder(pb), ExactSampler(pb)], n_exact, seed)
+        else:
+            tf, _ = _verified_seconds(gl.SequentialBuilder(pb), n_faithful, seed)
+            te, nets = _verified_seconds(ExactSampler(pb), n_exact, seed)
     e = nets.effort
     (mf, sf), (me, se) = _mean_se(tf), _mean_se(te)
-    return {"faithful": mf, "exact": me, "faithful_se": sf, "exact_se": se,
+    ratio_se = math.nan
+    if tf.size == te.size and tf.size > 1:
+        # the ratio of the paired means, its standard error by the delta method (with their covariance)
+        c = np.cov(te, tf) / te.size
+        q = me / mf
+        ratio_se = float(q * math.sqrt(max(c[0, 0] / me ** 2 + c[1, 1] / mf ** 2 - 2 * c[0, 1] / (me * mf), 0.0)))
+    return {"faithful": mf, "exact": me, "faithful_se": sf, "exact_se": se, "ratio_se": ratio_se,
             "exact_median": float(np.median(te)), "exact_max_share": float(np.max(te) / np.sum(te)),
             "dead_ends": float(np.mean(e["dead_ends"])),
             "membership_tests": float(np.mean(e.get("membership_tests", [0]))),
@@ -127,8 +157,17 @@ def _baseline_rows(path, args, name, mu):
 
 
 def _best(rows):
-    """The best of repeated rows: the least mean seconds of each sampler (with their spread), the counts of the last."""
+    """The best of repeated rows, the counts of the last.
+
+    Paired rows: the repeat with the least exact mean, both samplers' figures from it
+    (``paired`` set).  Otherwise: the least mean seconds of each sampler (with their
+    spread), perhaps from different repeats.
+    """
     best = dict(rows[-1])
+    if all(math.isfinite(r.get("ratio_se", math.nan)) for r in rows):
+        r = min(rows, key=lambda x: x["exact"])
+        best.update({k: v for k, v in r.items() if k.startswith(("faithful", "exact", "ratio"))}, paired=True)
+        return best
     for key in ("faithful", "exact"):
         r = min(rows, key=lambda x: x[key])
         for k in r:
@@ -138,8 +177,14 @@ def _best(rows):
 
 
 def _ratio(r):
-    """Exact over faithful seconds per network, and its standard error from the two means' spreads."""
+    """Exact over faithful seconds per network, and its standard error.
+
+    Paired rows (the same repeat for both means): the delta method with the pairs'
+    covariance; otherwise from the two means' spreads as if independent.
+    """
     q = r["exact"] / r["faithful"]
+    if r.get("paired") and math.isfinite(r.get("ratio_se", math.nan)):
+        return q, r["ratio_se"]
     return q, q * math.hypot(r["exact_se"] / r["exact"], r["faithful_se"] / r["faithful"])
 
 
@@ -148,8 +193,10 @@ def speed(args):
     _warm()
     base = f", baseline {args.baseline} in a subprocess, interleaved" if args.baseline else ""
     print(f"CPU seconds per verified network (sampler.sample, shared checker included), one process{base}; "
-          f"{args.networks} exact and {args.faithful_networks} faithful networks per row (the same seeds), "
-          f"best of {args.repeat}; +- one standard error of the mean over the row's networks; 'max share': "
+          f"{args.networks} exact and {args.faithful_networks} faithful networks per row (the same seeds"
+          f"{'; network k of both timed one after the other' if args.networks == args.faithful_networks else ''}), "
+          f"best of {args.repeat}; +- one standard error (of the mean over the row's networks; of the ratio of "
+          f"the paired means by the delta method); 'max share': "
           f"the costliest exact network's share of the row's exact seconds")
     head = (f"{'size':>8} {'mu':>4} {'faithful':>9} {'exact':>9} {'+-':>7} {'ratio':>6} {'+-':>5} {'median':>9} "
             f"{'max share':>9} {'dead ends':>10} {'repairs':>8} "
