@@ -10,11 +10,16 @@ import dataclasses
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 import granlp as gl
+from granlp.errors import SolverError
 from granlp.lp.backends import RawSolution
+from granlp.lp.backends.clarabel import max_slack_point
 from granlp.lp.backends.highs import FreshWindow, HighsWindow
 from granlp.lp.certificate import verify_multipliers
+from granlp.lp.formulation import edge_weights
+from granlp.lp.program import LinearProgram
 from granlp.samplers.exact import ExactSampler
 
 
@@ -136,16 +141,12 @@ def test_persistent_ranges_match_a_fresh_window(case):
         win.load(z, a, prefix)
         assert win.feasible() is True
     assert n_ranges >= 6 and n_none >= 2
-    with pytest.raises(Exception, match="fixed"):
-        win.load(5, forces, [0])
+    win.load(5, forces, [0])
+    with pytest.raises(SolverError, match="fixed"):
         win.p_range(0)
 
 
 def test_max_slack_point_goes_as_far_inside_as_the_bounds_allow():
-    import scipy.sparse as sp
-
-    from granlp.lp.backends.clarabel import max_slack_point
-
     # x0 + x1 + x2 = 1, x >= 0: the point furthest inside is the centre, t = 1/3
     model = {"A": sp.csr_matrix(np.ones((1, 3))), "row_lo": np.array([1.0]), "row_hi": np.array([1.0]),
              "col_lo": np.zeros(3), "col_hi": np.full(3, np.inf), "free_cols": np.arange(3)}
@@ -172,9 +173,6 @@ def test_max_slack_point_goes_as_far_inside_as_the_bounds_allow():
 def test_window_model_is_a_relaxation_of_the_whole_program():
     # a network's own edge weights satisfy the window's rows, and the window below a
     # prefix of a network drawn by the sampler has a point strictly inside every free law
-    from granlp.lp.backends.clarabel import max_slack_point
-    from granlp.lp.program import LinearProgram
-
     s, forces = _network(gl.slab(15, 40), 0.2, seed=3)
     lp = LinearProgram(s._form, backend="clarabel", purify=False)
     F = s._form
@@ -186,7 +184,6 @@ def test_window_model_is_a_relaxation_of_the_whole_program():
         m = lp.window_model(z, z + 6, fixed, forces)
         A, b = m["A"], m["row_lo"]
         # the network's edge weights: fixed columns as given, free ones from the network
-        from granlp.lp.formulation import edge_weights
         cols = m["cols"]
         kb = cols[::4] // 4
         u = (edge_weights(F.slopes[kb], x.reshape(-1, 4)[kb]) / lp._d[4 * kb][:, None]).ravel()
