@@ -13,6 +13,7 @@ import pytest
 
 from granlp import Problem, SequentialBuilder, slab
 from granlp.ensemble import CheckpointError, load_result, run_chunk, run_ensemble
+from granlp.samplers.base import _children, _fresh, seed_sequence
 from granlp.cli.ensemble import main as ensemble_main
 from granlp.observables import (
     ChargeDistribution,
@@ -187,3 +188,25 @@ def test_dask_local_cluster_gives_the_same_result(sampler, reference):
             distributed.Client(cluster) as client:
         res = run_ensemble(sampler, make_obs(), 60, seed=11, executor=client, chunk_size=4, progress=False)
     assert_same(reference, res)
+
+
+@pytest.mark.parametrize("root", [0, 12345, np.random.SeedSequence(7, spawn_key=(3, 1)), "spawned"])
+def test_chunk_seeds_are_the_children_of_the_root(root):
+    # a chunk's networks are seeded by children start .. start + count - 1 of the root,
+    # made directly: the same sequences as spawning all children up to them
+    if isinstance(root, str):
+        root = np.random.SeedSequence(99)
+        root.spawn(5)  # (a root that has spawned children already: they do not count)
+    ss = seed_sequence(root)
+    for start, count in ((0, 3), (7, 4), (250, 2)):
+        got = _children(ss, start, count)
+        want = _fresh(ss).spawn(start + count)[start:]
+        assert [c.spawn_key for c in got] == [c.spawn_key for c in want]
+        for a, b in zip(got, want):
+            assert a.entropy == b.entropy
+            np.testing.assert_array_equal(a.generate_state(8), b.generate_state(8))
+    s = SequentialBuilder(Problem.create(slab(6, 8), 0.3))
+    nets = list(s.sample(3, root, start=4))
+    whole = list(s.sample(7, root))[4:]
+    for a, b in zip(nets, whole):
+        np.testing.assert_array_equal(np.asarray(a.s1), np.asarray(b.s1))

@@ -108,6 +108,18 @@ def _fresh(root):
     return np.random.SeedSequence(root.entropy, spawn_key=root.spawn_key)
 
 
+def _children(root, start, count):
+    """Children ``start .. start + count - 1`` of :func:`_fresh` ``(root)``.
+
+    The same sequences as ``_fresh(root).spawn(start + count)[start:]`` (a child is
+    its parent's entropy with the parent's spawn key and its own index appended),
+    without making the ``start`` children before them: an ensemble that asks for
+    its chunks one after the other costs ``O(count)`` a chunk, not ``O(start)``.
+    """
+    key = tuple(root.spawn_key)
+    return [np.random.SeedSequence(root.entropy, spawn_key=key + (start + k,)) for k in range(count)]
+
+
 @fill_doc
 class Sampler:
     """Base of both kinds of sampler (:class:`IndependentSampler`, :class:`ChainSampler`).
@@ -230,7 +242,7 @@ class IndependentSampler(Sampler):
         """
         count = check_int("count", count, 0)
         start = check_int("start", start, 0)
-        children = _fresh(seed_sequence(seed)).spawn(start + count)[start:]
+        children = _children(seed_sequence(seed), start, count)
         bar = progress_bar(progress, total=count, desc=self.name, unit="net")
         try:
             for child in children:
