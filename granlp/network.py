@@ -62,13 +62,15 @@ def incoming(geometry, q1, q2, s1, s2):
     """
     ul = geometry.upper_left
     ur = geometry.upper_right
+    depth, width = geometry.mask.shape
     out = []
     for a, cols, is_q in ((q1, ul, True), (q2, ur, True), (s1, ul, False), (s2, ur, False)):
         a = np.asarray(a, dtype=float)
         res = np.zeros_like(a)
         c = np.where(cols[1:] >= 0, cols[1:], 0)
-        prev = a[..., :-1, :]
-        got = np.take_along_axis(prev, np.broadcast_to(c, prev.shape), axis=-1)
+        # bead (z, i) reads (z - 1, c[z - 1, i]): one take along the flattened layers
+        flat = (np.arange(depth - 1)[:, None] * width + c).ravel()
+        got = np.take(a.reshape(a.shape[:-2] + (depth * width,)), flat, axis=-1).reshape(a.shape[:-2] + c.shape)
         res[..., 1:, :] = np.where(cols[1:] >= 0, got, 0.0)
         if is_q:
             res[..., 0, :] = np.where(geometry.mask[0], 0.5 * geometry.lid, 0.0)

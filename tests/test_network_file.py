@@ -7,6 +7,7 @@ import pytest
 
 import granlp as gl
 from granlp.cli import main
+from granlp.network import incoming
 
 
 def independent_check(path):
@@ -127,3 +128,28 @@ def test_wrong_shape_is_refused(saved, tmp_path):
     np.savez(p, **d)
     with pytest.raises(gl.NetworkFileError, match="s1 must be a float array"):
         gl.load(p)
+
+
+@pytest.mark.parametrize("geometry", [gl.slab(7, 9, lid=3.0), gl.heap(15), gl.slab(6, 5, disorder=2.0, disorder_seed=1)],
+                         ids=["slab", "heap", "disorder"])
+def test_incoming_reads_the_upper_neighbours_bead_by_bead(geometry):
+    # Q1, S1 from the upper-left neighbour, Q2, S2 from the upper-right, the lid's load
+    # through the top row's centres, nothing from a missing neighbour (docs/file-format.md)
+    rng = np.random.default_rng(0)
+    D, W = geometry.mask.shape
+    q1, q2, s1, s2 = (rng.normal(size=(3, D, W)) for _ in range(4))
+    Q1, Q2, S1, S2 = incoming(geometry, q1, q2, s1, s2)
+    for z in range(D):
+        for i in range(W):
+            if z == 0:
+                lid = 0.5 * geometry.lid[i] if geometry.mask[0, i] else 0.0
+                want = (lid, lid, 0.0, 0.0)
+            else:
+                l, r = geometry.upper_left[z, i], geometry.upper_right[z, i]
+                want = ((q1[:, z - 1, l] if l >= 0 else 0.0), (q2[:, z - 1, r] if r >= 0 else 0.0),
+                        (s1[:, z - 1, l] if l >= 0 else 0.0), (s2[:, z - 1, r] if r >= 0 else 0.0))
+            for got, w in zip((Q1, Q2, S1, S2), want):
+                np.testing.assert_array_equal(got[:, z, i], np.broadcast_to(w, (3,)))
+    one = incoming(geometry, q1[1], q2[1], s1[1], s2[1])  # one network, (depth, width)
+    for a, b in zip(one, (Q1, Q2, S1, S2)):
+        np.testing.assert_array_equal(a, b[1])
