@@ -512,23 +512,20 @@ class ExactSampler(IndependentSampler):
         """
         D = self.problem.shape[0]
         order = self._layer_order(z, start, direction)
+        # the horizontal forces of the beads drawn before it, from their p
+        split = [(i, *vertex_split.py_func(self._own_box(z, i, arrays)[0], arrays[4][z, i])) for i in order[:kk]]
         if fresh:
             lp = WindowLP(self._form, z, min(D - 1, z + 2), arrays[:4])
+            calls, seconds = 0, 0.0
+            for i, x1, x2 in split:
+                lp.fix(z, i, x1, x2)
+            r = lp.p_range(z, order[kk])
         else:
             lp = self._window(2, ranges=True)
             calls, seconds = lp.calls, lp.seconds
             s1, s2 = arrays[2].copy(), arrays[3].copy()
-        for i in order[:kk]:
-            Sigma = self._own_box(z, i, arrays)[0]
-            x1, x2 = vertex_split.py_func(Sigma, arrays[4][z, i])
-            if fresh:
-                lp.fix(z, i, x1, x2)
-            else:
+            for i, x1, x2 in split:
                 s1[z, i], s2[z, i] = x1, x2
-        if fresh:
-            r = lp.p_range(z, order[kk])
-            calls, seconds = 0, 0.0
-        else:
             lp.load(z, (arrays[0], arrays[1], s1, s2), order[:kk])
             r = lp.p_range(order[kk])
         eff["lp_calls"] += lp.calls - calls
@@ -632,16 +629,13 @@ class ExactSampler(IndependentSampler):
         (:func:`granlp._kernels.exact_tail.transplant`: a ``p`` just outside its
         interval by the LP's round-off is put inside it); the rest is completed by
         propagation (:meth:`_complete`).  A witness, not a sample.  ``info``
-        (central): receives ``"slack"``, how far inside the point lies (``<= 0``:
-        nowhere strictly inside, within Clarabel's tolerance; NaN: not solved).
+        (central): receives what :meth:`_central_point` records.
         """
         D = self.problem.shape[0]
         zt, kt = self._position(cum, t)
         z1 = min(D, zt + self.window_witness_layers)
         if central:
-            zi, ii, pv, slack = self._central_point(zt, orders[zt][:kt], arrays, eff)
-            if info is not None:
-                info["slack"] = slack
+            zi, ii, pv = self._central_point(zt, orders[zt][:kt], arrays, eff, {} if info is None else info)
             if zi is None:
                 return None
             # (its first layers; all of them when the window reaches the bottom)
@@ -669,16 +663,19 @@ class ExactSampler(IndependentSampler):
             return work
         return self._complete(int(cum[z1]), orders, cum, start, direction, aux, work, eff)
 
-    def _central_point(self, zt, prefix, arrays, eff):
+    def _central_point(self, zt, prefix, arrays, eff, info):
         """``p`` of a point of the window below a prefix as far inside its free contact laws as it goes.
 
         The equilibrium of layers ``zt .. zt + central_witness[0]`` in edge form
         (:meth:`granlp.lp.LinearProgram.window_model`; the layers above and the beads
         ``prefix`` of layer ``zt`` fixed), every free edge weight ``>= t`` with ``t``
         maximised, by Clarabel (:func:`~granlp.lp.backends.clarabel.max_slack_point`).
-        Returns ``(z, i, p, t)``: the window's beads (as
-        :meth:`HighsWindow.solution_p`) and the slack reached; ``(None, None, None,
-        nan)`` when Clarabel does not solve it.  A solver's point, not a proof.
+        Returns ``(z, i, p)`` of the window's beads (as :meth:`HighsWindow.solution_p`),
+        ``(None, None, None)`` when Clarabel does not solve it.  A solver's point, not
+        a proof.  ``info`` receives ``"slack"`` (``t``; ``<= 0``: nowhere strictly
+        inside, within Clarabel's tolerance; NaN: not solved) and, when the window
+        reaches the bottom (it is then the whole remaining network), ``"point"``: the
+        ``(u, model)`` that :meth:`_whole_member` would solve for again.
         """
         D = self.problem.shape[0]
         F = self._form
@@ -690,12 +687,15 @@ class ExactSampler(IndependentSampler):
         u, slack, model = self._max_slack(zt, zb, fixed, arrays)
         eff["lp_calls"] += 1
         eff["lp_seconds"] += time.perf_counter() - t0
+        info["slack"] = math.nan if u is None else slack
+        if zb == D - 1:
+            info["point"] = (u, model)
         if u is None:
-            return None, None, None, math.nan
+            return None, None, None
         q1, q2, s1, s2 = self._edge_forces(model, u)
         sel = (F.bead_z >= zt) & (F.bead_z <= zb)
         zi, ii = F.bead_z[sel], F.bead_i[sel]
-        return zi, ii, (s1 - s2)[zi, ii], slack
+        return zi, ii, (s1 - s2)[zi, ii]
 
     def _max_slack(self, zt, zb, fixed, arrays):
         """:func:`max_slack_point` of the layers ``zt .. zb`` in edge form; ``(u, t, model)``."""
@@ -713,6 +713,22 @@ class ExactSampler(IndependentSampler):
         full = np.zeros(F.n_vars)
         full[model["cols"]] = u
         return F.to_arrays(self._edge_lp.to_physical(full))
+
+    @staticmethod
+    def _window_feasible(win, z, prefix, arrays, eff, count=None):
+        """:meth:`HighsWindow.feasible` of ``win`` loaded at layer ``z`` with the beads ``prefix`` of it fixed.
+
+        Its solves and seconds are added to ``lp_calls`` and ``lp_seconds`` (and the
+        solves to the effort field ``count`` when given).
+        """
+        calls, seconds = win.calls, win.seconds
+        win.load(z, arrays[:4], prefix)
+        ok = win.feasible()
+        eff["lp_calls"] += win.calls - calls
+        eff["lp_seconds"] += win.seconds - seconds
+        if count is not None:
+            eff[count] += win.calls - calls
+        return ok
 
     def _window(self, depth, ranges=False):
         """The persistent window model of ``depth`` layers below the first (built once per network).
@@ -758,11 +774,7 @@ class ExactSampler(IndependentSampler):
         for depth in (2, 6):
             # (a window reaching the bottom is clipped there: the whole remaining network)
             win = self._window(depth)
-            calls, seconds = win.calls, win.seconds
-            win.load(zt, arrays[:4], orders[zt][:kt])
-            ok = win.feasible()
-            eff["lp_calls"] += win.calls - calls
-            eff["lp_seconds"] += win.seconds - seconds
+            ok = self._window_feasible(win, zt, orders[zt][:kt], arrays, eff)
             if ok is False:  # proved by a verified Farkas certificate
                 return False, math.nan
             if ok is None and win.refuted_within_tolerance():
@@ -801,18 +813,20 @@ class ExactSampler(IndependentSampler):
         fixed = np.zeros(self.problem.shape, dtype=bool)
         fixed[:zt] = True
         fixed[zt, orders[zt][:kt]] = True
-        ok, w = self._whole_member(fixed, zt, bead, arrays, eff)
+        ok, w = self._whole_member(fixed, zt, bead, arrays, eff, point=info.get("point"))
         eff["lp_seconds"] += time.perf_counter() - t0
         self._whole_budget(eff)
         return ok, w
 
-    def _whole_member(self, fixed, zt, bead, arrays, eff):
+    def _whole_member(self, fixed, zt, bead, arrays, eff, point=None):
         """The membership test on the whole remaining network (the beads not in ``fixed`` free).
 
         First the point of the remaining network (every layer below the prefix, the
         rows of the fixed beads left out) furthest inside its free contact laws
         (:func:`~granlp.lp.backends.clarabel.max_slack_point`), through
-        :meth:`_lp_witness`; a point proves ``ok`` only, so then the whole program.
+        :meth:`_lp_witness` (``point``: that point's ``(u, model)`` when the central
+        witness has solved for it already); a point proves ``ok`` only, so then the
+        whole program.
         Clarabel first (an interior point is witness enough): its point passes the
         shared checker, or its ``p`` below the prefix recomputed exactly by the
         beads' own equations (:func:`granlp._kernels.exact_tail.transplant`, a ``p``
@@ -834,8 +848,11 @@ class ExactSampler(IndependentSampler):
 
         # the point of the remaining network furthest inside its free contact laws (the
         # rows of the fixed beads left out: a smaller program)
-        u, _, model = self._max_slack(zt, self.problem.shape[0] - 1, fixed, arrays)
-        eff["lp_calls"] += 1
+        if point is None:
+            u, _, model = self._max_slack(zt, self.problem.shape[0] - 1, fixed, arrays)
+            eff["lp_calls"] += 1
+        else:
+            u, model = point
         if u is not None:
             forces = [np.array(a, dtype=float) for a in arrays[:4]]
             for a, b in zip(forces, self._edge_forces(model, u)):
@@ -972,13 +989,7 @@ class ExactSampler(IndependentSampler):
                         holder[0] = self._fast
                         return ok is False
                 holder[0] = win
-                calls, seconds = win.calls, win.seconds
-                win.load(zt, arrays[:4], orders[zt][:t - first])
-                ok = win.feasible()
-                eff["lp_calls"] += win.calls - calls
-                eff["lp_seconds"] += win.seconds - seconds
-                eff["repair_lps"] += win.calls - calls
-                return ok is False
+                return self._window_feasible(win, zt, orders[zt][:t - first], arrays, eff, "repair_lps") is False
 
             # the prefix through the band is refuted (the dead end) unless the culprit
             # lies higher up: bisect (lo, end], its last point assumed refuted; on the
@@ -1177,11 +1188,7 @@ class ExactSampler(IndependentSampler):
         i = orders[zb][kb]
         for depth in (2, 6):
             win = self._window(depth)
-            calls, seconds = win.calls, win.seconds
-            win.load(zb, arrays[:4], orders[zb][:kb + 1])
-            ok = win.feasible()
-            eff["lp_calls"] += win.calls - calls
-            eff["lp_seconds"] += win.seconds - seconds
+            ok = self._window_feasible(win, zb, orders[zb][:kb + 1], arrays, eff)
             if ok is False:
                 cut = self._refuted_segment(win, zb, i, arrays)
                 if isinstance(cut, tuple) and cut[0] <= w <= cut[1]:
