@@ -134,6 +134,11 @@ def max_slack_point(model, tol=1e-10, max_iter=200):
     The point is a solver's point, within its tolerance, not a proof: a start for a
     witness that is then rebuilt exactly.
 
+    The fixed columns are substituted into the rows, not kept as zero-cone rows as
+    :func:`conic_rows` keeps them: on a prefix at the edge of the feasible set
+    (``t`` near 0) the two forms round differently, and the substituted one is the
+    one the exact sampler's decisions were measured with.
+
     Returns
     -------
     x : numpy.ndarray or None
