@@ -52,31 +52,17 @@ def per_net(fn, seeds):
 SIZES = (("15x1000", 15, 1000), ("50x100", 50, 100))
 
 
-def _verified_seconds(sampler, count, seed):
-    """CPU seconds per verified network (checker included), one per network, and the networks.
+def _verified_seconds(samplers, count, seed):
+    """CPU seconds per verified network (checker included) of each sampler, and its networks.
 
     Process CPU time, not wall time: every solver runs on one thread, and on a shared
     machine the wall time mostly measures the other jobs.  Network ``k`` is child ``k``
     of ``SeedSequence(seed)`` (:meth:`~granlp.samplers.base.IndependentSampler.sample`),
-    so both samplers of a row get the same seeds.
-    """
-    times, nets = [], []
-    t0 = time.process_time()
-    for net in sampler.sample(count, seed):
-        t1 = time.process_time()
-        times.append(t1 - t0)
-        nets.append(net)
-        t0 = t1
-    return np.array(times), gl.Networks.concatenate(nets)
-
-
-def _paired_seconds(samplers, count, seed):
-    """CPU seconds per verified network of several samplers, network ``k`` of each timed one after the other.
-
-    As :func:`_verified_seconds`, with the samplers' networks of the same seed
-    interleaved: a drift of the machine's speed during the row (other jobs, clock
-    changes) weighs on all of them alike, so their ratio is steadier than with each
-    sampler timed in a block of its own.  Returns one ``(times, networks)`` per sampler.
+    so the samplers of a row get the same seeds.  Network ``k`` of each sampler is
+    timed one after the other: a drift of the machine's speed during the row (other
+    jobs, clock changes) weighs on all of them alike, so their ratio is steadier than
+    with each sampler timed in a block of its own.  Returns one ``(times, networks)``
+    per sampler.
     """
     gens = [s.sample(count, seed) for s in samplers]
     times = [[] for _ in samplers]
@@ -104,10 +90,10 @@ def table_row(width, depth, mu, n_exact, n_faithful, seed):
         warnings.simplefilter("ignore")
         if n_exact == n_faithful:
             # (paired: network k of both samplers timed one after the other)
-            (tf, _), (te, nets) = _paired_seconds([gl.SequentialBuilder(pb), ExactSampler(pb)], n_exact, seed)
+            (tf, _), (te, nets) = _verified_seconds([gl.SequentialBuilder(pb), ExactSampler(pb)], n_exact, seed)
         else:
-            tf, _ = _verified_seconds(gl.SequentialBuilder(pb), n_faithful, seed)
-            te, nets = _verified_seconds(ExactSampler(pb), n_exact, seed)
+            ((tf, _),) = _verified_seconds([gl.SequentialBuilder(pb)], n_faithful, seed)
+            ((te, nets),) = _verified_seconds([ExactSampler(pb)], n_exact, seed)
     e = nets.effort
     (mf, sf), (me, se) = _mean_se(tf), _mean_se(te)
     ratio_se = math.nan
