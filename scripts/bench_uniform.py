@@ -379,7 +379,7 @@ def chord_probe(problem, P, spec, n_dir, seed):
     s = UniformSampler(problem)
     mask, ul, ur, cyclic, lid, w, _ = s._static
     coef = H.bead_coefficients(problem, compact=True)
-    lam = s.compensation
+    lam = s.shear()
     grid = (mask, ul, ur, bool(cyclic), lid, w)
     D, W = mask.shape
     rng = np.random.default_rng(seed)

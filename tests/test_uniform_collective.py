@@ -42,7 +42,7 @@ def _state(pr, seed=1):
     s = UniformSampler(pr, chains=1)
     mask, ul, ur, cyclic, lid, w, _ = s._static
     coef = H.bead_coefficients(pr, compact=True)
-    lam = s.compensation
+    lam = s.shear()
     p0 = s.start_point(np.random.default_rng(seed))[0]
     u = np.zeros(mask.shape)
     H.sheared_of_p(mask, ul, ur, lid, w, coef, lam, p0, u)

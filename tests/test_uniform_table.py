@@ -43,7 +43,7 @@ def _chain(pr, tail=None, sweeps=3, seed=2):
     u = st["u"].copy()
     out = np.zeros((sweeps,) + mask.shape)
     H.table_chain((mask, ul, ur, True, lid, w), coef, (G, t if tail is None else tail, gb), blocks,
-                  (s.compensation, 0.0), np.random.default_rng(seed), u, (0, sweeps, 1), out)
+                  (s.shear(), 0.0), np.random.default_rng(seed), u, (0, sweeps, 1), out)
     return out, s
 
 
@@ -64,7 +64,7 @@ def test_tabulated_response_is_the_layer_recursion():
     pr = Problem.create(slab(7, 20), 0.4)
     s = UniformSampler(pr, engine="cone")
     mask, ul, ur, cyclic, lid, w, coef = s._static
-    G, tail, _ = H.response_tables(mask, ul, ur, coef, s.compensation)
+    G, tail, _ = H.response_tables(mask, ul, ur, coef, (s.compensation, H.NO_KERNEL))
     D, W = mask.shape
     a1, b1, a2, b2 = coef
     for z0, i0 in [(0, 0), (3, 5), (11, 2)]:

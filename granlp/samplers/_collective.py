@@ -83,7 +83,7 @@ def draw_direction(spec, rng, du):
 
 
 @numba.njit(cache=True)
-def line_response(grid, coef, lam, du, z_from, d):
+def line_response(grid, coef, shear, du, z_from, d):
     """The response ``d = (dp, dq1, dq2, ds1, ds2)`` of the network to ``du`` (zero above row ``z_from``).
 
     ``grid = (mask, ul, ur, cyclic, lid, w)``; the response is the sheared layer
@@ -95,7 +95,7 @@ def line_response(grid, coef, lam, du, z_from, d):
         for z in range(z_from):
             for i in range(W):
                 a[z, i] = 0.0
-    H.forward_sheared(mask, ul, ur, np.zeros(W), 0.0, coef, lam, du, z_from, d)
+    H.forward_sheared(mask, ul, ur, np.zeros(W), 0.0, coef, shear, du, z_from, d)
 
 
 @numba.njit(cache=True)
@@ -140,7 +140,7 @@ def line_chord(coef, f, d, z_from):
 
 
 @numba.njit(cache=True)
-def collective_step(grid, coef, lam, spec, overrelax, rng, u, f, work, rec):
+def collective_step(grid, coef, shear, spec, overrelax, rng, u, f, work, rec):
     """One collective move (module docstring) of the state ``u`` and its exact network ``f``; returns its first row.
 
     ``work = (du, d)``: ``du`` zero on entry and on exit, ``d`` five arrays for
@@ -151,7 +151,7 @@ def collective_step(grid, coef, lam, spec, overrelax, rng, u, f, work, rec):
     mask, ul, ur, cyclic, lid, w = grid
     du, d = work
     r, L, m = draw_direction(spec, rng, du)
-    line_response(grid, coef, lam, du, r, d)
+    line_response(grid, coef, shear, du, r, d)
     tmin, tmax, zlo, zhi, glo, ghi = line_chord(coef, f, d, r)
     ok = tmax > tmin and math.isfinite(tmax - tmin)
     rec[0], rec[1], rec[2] = r, L, m
@@ -164,7 +164,7 @@ def collective_step(grid, coef, lam, spec, overrelax, rng, u, f, work, rec):
         for k in range(L):
             for i in range(du.shape[1]):
                 u[r + k, i] += t * du[r + k, i]
-        H.forward_sheared(mask, ul, ur, lid, w, coef, lam, u, r, f)
+        H.forward_sheared(mask, ul, ur, lid, w, coef, shear, u, r, f)
     for k in range(L):
         for i in range(du.shape[1]):
             du[r + k, i] = 0.0
@@ -175,11 +175,11 @@ def collective_step(grid, coef, lam, spec, overrelax, rng, u, f, work, rec):
 def collective_moves(grid, coef, move, spec, rng, u, f, counts, out_p):
     """Collective moves alone (:func:`collective_step`) from ``u`` and its exact network ``f`` (both in place).
 
-    ``move = (lam, overrelax)``, ``counts = (n_burn, n_keep, thin)`` in moves;
+    ``move = (shear, overrelax)``, ``counts = (n_burn, n_keep, thin)`` in moves;
     ``out_p[k]`` receives the ``p`` of the ``k``-th stored state.  Returns the moves
     with an empty chord.
     """
-    lam, overrelax = move
+    shear, overrelax = move
     n_burn, n_keep, thin = counts
     D, W = u.shape
     work = (np.zeros((D, W)), (np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)),
@@ -188,7 +188,7 @@ def collective_moves(grid, coef, move, spec, rng, u, f, counts, out_p):
     stuck = 0
     kept = 0
     for k in range(n_burn + n_keep * thin):
-        collective_step(grid, coef, lam, spec, overrelax, rng, u, f, work, rec)
+        collective_step(grid, coef, shear, spec, overrelax, rng, u, f, work, rec)
         if rec[3] <= 0.0:
             stuck += 1
         if k >= n_burn and (k - n_burn + 1) % thin == 0:
@@ -208,7 +208,7 @@ def collective_chain(grid, coef, tables, blocks, move, coll, rng, u, counts, out
     The rest as in ``table_chain``; returns ``(stuck moves, p at the end)``.
     """
     mask, ul, ur, cyclic, lid, w = grid
-    lam, overrelax = move
+    shear, overrelax = move
     n_moves, max_l, max_m, profile = coll
     spec = (max_l, max_m, profile)
     rows, first, bz, bi = blocks
@@ -222,9 +222,10 @@ def collective_chain(grid, coef, tables, blocks, move, coll, rng, u, counts, out
         mlog = max(mlog, first[rows[k + 1]] - first[rows[k]])
     work = (np.zeros((D, H.N_LAW * W)), np.zeros((D, W)), np.zeros(D), np.zeros((D, W)), np.zeros(D),
             np.zeros((D, W), dtype=np.int64), np.zeros(mlog, dtype=np.int64), np.zeros(mlog, dtype=np.int64),
-            np.zeros(mlog))
-    H.forward_sheared(mask, ul, ur, lid, w, coef, lam, u, 0, f)
+            np.zeros(mlog), np.full(D + 1, math.inf))
+    H.forward_sheared(mask, ul, ur, lid, w, coef, shear, u, 0, f)
     H.law_slacks(coef, f, 0, work[0], work[1], work[2])
+    H.suffix_min(work[2], 0, work[9])
     stuck = 0
     kept = 0
     nrec = 0
@@ -234,12 +235,13 @@ def collective_chain(grid, coef, tables, blocks, move, coll, rng, u, counts, out
         if n_moves > 0:
             zmin = D
             for _ in range(n_moves):
-                r = collective_step(grid, coef, lam, spec, overrelax, rng, u, f, (du, d), stats[nrec % ns])
+                r = collective_step(grid, coef, shear, spec, overrelax, rng, u, f, (du, d), stats[nrec % ns])
                 if stats[nrec % ns, 3] <= 0.0:
                     stuck += 1
                 nrec += 1
                 zmin = min(zmin, r)
             H.law_slacks(coef, f, zmin, work[0], work[1], work[2])
+            H.suffix_min(work[2], zmin, work[9])
         if sweep >= n_burn and (sweep - n_burn + 1) % thin == 0:
             out_p[kept] = f[0]
             kept += 1
@@ -293,7 +295,7 @@ class CollectiveSampler(UniformSampler):
         u = state["u"]
         t0, c0 = time.perf_counter(), time.process_time()
         stuck, p = collective_chain((mask, ul, ur, bool(cyclic), lid, w), coef, tables, blocks,
-                                    (self.compensation, self.overrelax), self.collective, state["rng"], u,
+                                    (self.shear(), self.overrelax), self.collective, state["rng"], u,
                                     (nb_sweeps, int(n_keep), thin), out, stats)
         state["x"] = p
         self.move_stats = np.concatenate([self.move_stats, stats[:min(sweeps * self.collective[0], stats.shape[0])]])

@@ -58,7 +58,8 @@ from ..equations import N_VCOEF, vertex_split
 
 __all__ = ["forward", "min_slack", "hitrun_step", "coordinate_step", "run_chain", "chain_kernel", "frictionless_kernel",
            "bead_coefficients", "N_COEF", "HITRUN", "COORDINATE", "MIXED", "forward_sheared", "sheared_of_p",
-           "response_tables", "law_slacks", "table_sweep", "table_chain", "N_LAW", "CERT_MARGIN", "chord_point"]
+           "response_tables", "law_slacks", "suffix_min", "table_sweep", "table_chain", "N_LAW", "CERT_MARGIN",
+           "chord_point", "NO_KERNEL"]
 
 #: Direction kinds of :func:`run_chain`.
 HITRUN, COORDINATE, MIXED = 0, 1, 2
@@ -510,13 +511,46 @@ def chain_kernel(grid, coef, scale, move, beads, kind, rng, p, counts, out_p):
 # -- the tabulated coordinate move (regular cyclic slabs) --------------------------------------
 
 
+#: The kernel of the charge shear (no kernel): ``shear = (lam, NO_KERNEL)``.
+NO_KERNEL = np.zeros((4, 0))
+
+
+@numba.njit(cache=True, inline="always")
+def _shear(shear, q1, q2, s1, s2, z, i, v1, v2):
+    """``p - u`` of bead ``(z, i)``: the part of its ``p`` fixed by the rows above.
+
+    ``shear = (lam, kernel)``.  Without a kernel (``kernel.shape[1] == 0``) the
+    charge shear ``lam (v1 + v2)``, ``v1 + v2`` the charge the bead receives plus
+    its weight.  With one, ``kernel[c, d]`` weighs component ``c`` of
+    ``(q1, q2, s1, s2)`` of bead ``(z - 1, (i + d) mod width)`` (0 in the top row):
+    a translation-invariant linear function of everything the row above passes
+    down (the fitted coordinates of :mod:`granlp.samplers._shear`).
+    """
+    lam, kern = shear
+    nd = kern.shape[1]
+    if nd == 0:
+        return lam * (v1 + v2)
+    if z == 0:
+        return 0.0
+    W = q1.shape[1]
+    x = 0.0
+    for d in range(nd):
+        j = i + d
+        if j >= W:
+            j -= W
+        x += kern[0, d] * q1[z - 1, j] + kern[1, d] * q2[z - 1, j] + kern[2, d] * s1[z - 1, j] \
+            + kern[3, d] * s2[z - 1, j]
+    return x
+
+
 @numba.njit(cache=True)
-def forward_sheared(mask, ul, ur, lid, w, coef, lam, u, z_from, f):
+def forward_sheared(mask, ul, ur, lid, w, coef, shear, u, z_from, f):
     """Free parameters and forces from the sheared coordinates ``u``, rows ``z_from`` and below.
 
     ``f = (p, q1, q2, s1, s2)`` is written in place for rows ``z >= z_from`` (the
-    rows above must be those of the same ``u``): ``p = u + lam (v1 + v2)``, with
-    ``v1 + v2`` the charge the bead receives plus its weight, then eq. (5).  With
+    rows above must be those of the same ``u``): ``p = u + _shear(...)`` (the
+    charge shear ``lam (v1 + v2)``, ``v1 + v2`` the charge the bead receives plus
+    its weight, or a kernel on the row above: :func:`_shear`), then eq. (5).  With
     ``lid = 0`` and ``w = 0`` it gives the linear response to a direction ``du``.
     """
     p, q1, q2, s1, s2 = f
@@ -532,7 +566,7 @@ def forward_sheared(mask, ul, ur, lid, w, coef, lam, u, z_from, f):
                 continue
             Q1, Q2, S1, S2 = K.incoming(ul, ur, lid, q1, q2, s1, s2, z, i)
             v1, v2 = K.bead_base(coef, z, i, Q1, Q2, S1, S2, w)
-            x = u[z, i] + lam * (v1 + v2)
+            x = u[z, i] + _shear(shear, q1, q2, s1, s2, z, i, v1, v2)
             p[z, i] = x
             x1, x2 = vertex_split(S1 + S2, x)
             q1[z, i], q2[z, i] = K.bead_shift(coef, z, i, v1, v2, x)
@@ -547,7 +581,7 @@ N_LAW = 6
 CERT_MARGIN = 1e-9
 
 
-def response_tables(mask, ul, ur, coef, lam):
+def response_tables(mask, ul, ur, coef, shear):
     """The response of the contact laws to a unit move of one bead's sheared coordinate.
 
     On a regular cyclic slab without holes the layer recursion with ``w = 0`` is
@@ -562,8 +596,8 @@ def response_tables(mask, ul, ur, coef, lam):
         The lattice (every bead present, cyclic).
     coef : float array (4,)
         The 60 degree slopes (the compact :func:`bead_coefficients`).
-    lam : float
-        Shear of the coordinates.
+    shear : tuple (float, float array (4, k))
+        Shear of the coordinates, ``(lam, kernel)`` (:func:`_shear`).
 
     Returns
     -------
@@ -584,7 +618,7 @@ def response_tables(mask, ul, ur, coef, lam):
     u = np.zeros((D, W))
     u[0, 0] = 1.0
     f = tuple(np.zeros((D, W)) for _ in range(5))
-    forward_sheared(mask, ul, ur, np.zeros(W), 0.0, coef, lam, u, 0, f)
+    forward_sheared(mask, ul, ur, np.zeros(W), 0.0, coef, shear, u, 0, f)
     _, d1, d2, e1, e2 = f
     a1, b1, a2, b2 = (float(x) for x in coef[:4])
     law = np.stack([e1 - a1 * d1, b1 * d1 - e1, e2 - a2 * d2, b2 * d2 - e2, d1, d2], axis=-1)  # (D, W, 6)
@@ -595,10 +629,9 @@ def response_tables(mask, ul, ur, coef, lam):
 
 
 @numba.njit(cache=True)
-def sheared_of_p(mask, ul, ur, lid, w, coef, lam, p, u):
-    """The sheared coordinates ``u = p - lam (v1 + v2)`` of the network with free parameters ``p``.
+def sheared_of_p(mask, ul, ur, lid, w, coef, shear, p, u):
+    """The sheared coordinates ``u = p - _shear(...)`` of the network with free parameters ``p``.
 
-    ``v1 + v2`` is the charge the bead receives plus its weight (eq. 5), so that
     :func:`forward_sheared` of ``u`` gives ``p`` back (up to rounding).  Writes ``u``.
     """
     D, W = mask.shape
@@ -614,7 +647,7 @@ def sheared_of_p(mask, ul, ur, lid, w, coef, lam, p, u):
             Q1, Q2, S1, S2 = K.incoming(ul, ur, lid, q1, q2, s1, s2, z, i)
             v1, v2 = K.bead_base(coef, z, i, Q1, Q2, S1, S2, w)
             x = p[z, i]
-            u[z, i] = x - lam * (v1 + v2)
+            u[z, i] = x - _shear(shear, q1, q2, s1, s2, z, i, v1, v2)
             x1, x2 = vertex_split(S1 + S2, x)
             q1[z, i], q2[z, i] = K.bead_shift(coef, z, i, v1, v2, x)
             s1[z, i] = x1
@@ -686,7 +719,11 @@ def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
     ``tail[z - z0]``; otherwise its beads are tested one by one, and the others
     brought up to date and bounded law by law.  So the chord is the one the
     law-by-law walk of the whole cone gives.  ``t`` is then drawn on it as in
-    :func:`coordinate_step` (:func:`chord_point`, ``move = (lam, overrelax)``).
+    :func:`coordinate_step` (:func:`chord_point`, ``move = (shear, overrelax)``,
+    ``shear`` as in :func:`forward_sheared`).  The walk stops at the first row ``z``
+    below which no law can shorten the chord: ``smin[z]``, the smallest law value
+    of the rows ``z`` and below when last exact (at the start of the group), minus
+    what the logged moves can have taken off, is at least ``T tail[z - z0]``.
 
     ``u`` is the state, ``f = (p, q1, q2, s1, s2)`` its network (exact on entry
     and on exit); ``work = (S, mbead, mrow, tbead, trow, abead, lz, li, lt)``, with
@@ -695,8 +732,8 @@ def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
     mask, ul, ur, cyclic, lid, w = grid
     G, tail, gbead = tables
     rows, first, bz, bi = blocks
-    S, mbead, mrow, tbead, trow, abead, lz, li, lt = work
-    lam, overrelax = move
+    S, mbead, mrow, tbead, trow, abead, lz, li, lt, smin = work
+    shear, overrelax = move
     D, W = mask.shape
     c1 = 1.0 + CERT_MARGIN
     stuck = 0
@@ -727,6 +764,8 @@ def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
                     dd = z - r
                     if dd < 0:
                         dd = 0
+                    if smin[z] - tsum * tail[dd] * c1 >= T * tail[dz] * c1:
+                        break
                     if mrow[z] - (tsum - trow[z]) * tail[dd] * c1 >= T * tail[dz] * c1:
                         continue
                     grow = G[dz]
@@ -760,22 +799,32 @@ def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
                 lt[nlog] = t
                 nlog += 1
                 tsum += abs(t)
-        forward_sheared(mask, ul, ur, lid, w, coef, lam, u, a, f)
+        forward_sheared(mask, ul, ur, lid, w, coef, shear, u, a, f)
         law_slacks(coef, f, a, S, mbead, mrow)
+        suffix_min(mrow, a, smin)
     return stuck
+
+
+@numba.njit(cache=True)
+def suffix_min(mrow, z_from, smin):
+    """``smin[z] = min(mrow[z:])`` for the rows ``z >= z_from`` (``smin`` has one more entry, ``inf``)."""
+    m = math.inf
+    for z in range(mrow.shape[0] - 1, z_from - 1, -1):
+        m = min(m, mrow[z])
+        smin[z] = m
 
 
 @numba.njit(cache=True)
 def table_chain(grid, coef, tables, blocks, move, rng, u, counts, out_p):
     """A chain of :func:`table_sweep` sweeps from the sheared state ``u`` (in place).
 
-    ``move = (lam, overrelax)``: the shear of the coordinates and the probability of
+    ``move = (shear, overrelax)``: the shear of the coordinates (:func:`forward_sheared`) and the probability of
     a reflected move (:func:`chord_point`).  ``counts = (n_burn, n_keep, thin)`` in
     sweeps; ``out_p[k]`` receives the ``p`` of the ``k``-th stored state.  Returns
     ``(stuck moves, p at the end)``.
     """
     mask, ul, ur, cyclic, lid, w = grid
-    lam = move[0]
+    shear = move[0]
     rows, first, bz, bi = blocks
     n_burn, n_keep, thin = counts
     D, W = mask.shape
@@ -785,9 +834,10 @@ def table_chain(grid, coef, tables, blocks, move, rng, u, counts, out_p):
         mlog = max(mlog, first[rows[k + 1]] - first[rows[k]])
     work = (np.zeros((D, N_LAW * W)), np.zeros((D, W)), np.zeros(D), np.zeros((D, W)), np.zeros(D),
             np.zeros((D, W), dtype=np.int64), np.zeros(mlog, dtype=np.int64), np.zeros(mlog, dtype=np.int64),
-            np.zeros(mlog))
-    forward_sheared(mask, ul, ur, lid, w, coef, lam, u, 0, f)
+            np.zeros(mlog), np.full(D + 1, math.inf))
+    forward_sheared(mask, ul, ur, lid, w, coef, shear, u, 0, f)
     law_slacks(coef, f, 0, work[0], work[1], work[2])
+    suffix_min(work[2], 0, work[9])
     stuck = 0
     kept = 0
     for sweep in range(n_burn + n_keep * thin):

@@ -243,10 +243,11 @@ from ..errors import BuilderStalledError, InvalidParameterError
 from ..network import cascade
 from ..options import Option
 from . import _hitrun as H
+from ._shear import fit_kernel
 from .base import ChainSampler
 
 __all__ = ["UniformSampler", "ConvergenceWarning", "frictionless_p", "halfspaces", "free_parameters",
-           "DIRECTIONS", "STARTS", "ENGINES", "DEFAULT_F_BINS", "DEFAULT_COMPENSATION", "TABLE_BLOCK_ROWS",
+           "DIRECTIONS", "STARTS", "ENGINES", "COORDINATES", "DEFAULT_F_BINS", "DEFAULT_COMPENSATION", "TABLE_BLOCK_ROWS",
            "DEFAULT_OVERRELAX"]
 
 #: Starting-point strategies (module docstring, "Start").
@@ -255,6 +256,8 @@ STARTS = ("auto", "builder", "centre", "lp")
 DIRECTIONS = {"hitrun": H.HITRUN, "coordinate": H.COORDINATE, "mixed": H.MIXED}
 #: How coordinate moves are computed (module docstring, "Engines").
 ENGINES = ("auto", "table", "cone")
+#: Coordinates of the coordinate moves (module docstring, "Fitted coordinates").
+COORDINATES = ("auto", "fitted", "charge")
 #: Rows per block of the tabulated engine (:func:`granlp.samplers._hitrun.table_sweep`).
 TABLE_BLOCK_ROWS = 1
 #: Default compensation ``lambda`` of the sheared coordinates ``u`` (``dp = du + lambda dC``).
@@ -427,7 +430,7 @@ class UniformSampler(ChainSampler):
 
     def __init__(self, problem, chains=4, thin=None, burn_in=None, direction="coordinate", scaling="layer",
                  start="auto", refresh=None, beads=None, f_bins=None, rhat_warn=1.01,
-                 compensation=DEFAULT_COMPENSATION, engine="auto", overrelax=DEFAULT_OVERRELAX):
+                 compensation=DEFAULT_COMPENSATION, engine="auto", overrelax=DEFAULT_OVERRELAX, coordinates="auto"):
         super().__init__(problem)
         self.compensation = float(compensation)
         self.overrelax = float(overrelax)
@@ -435,6 +438,8 @@ class UniformSampler(ChainSampler):
             raise InvalidParameterError(f"direction must be one of {tuple(DIRECTIONS)}, got {direction!r}")
         if engine not in ENGINES:
             raise InvalidParameterError(f"engine must be one of {ENGINES}, got {engine!r}")
+        if coordinates not in COORDINATES:
+            raise InvalidParameterError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")
         if scaling not in ("layer", "none"):
             raise InvalidParameterError(f"scaling must be 'layer' or 'none', got {scaling!r}")
         if start not in STARTS:
@@ -484,6 +489,15 @@ class UniformSampler(ChainSampler):
                                         "holes whose every bead carries force; use engine='cone' or 'auto'")
         #: The engine in use: "table" or "cone" (``engine="auto"``: "table" wherever it applies).
         self.engine_used = "table" if (engine == "table" or (engine == "auto" and table_ok)) else "cone"
+        if coordinates == "fitted" and self.engine_used != "table":
+            raise InvalidParameterError("coordinates='fitted' needs the table engine (coordinate moves on a regular "
+                                        "cyclic slab without holes whose every bead carries force); use "
+                                        "coordinates='charge' or 'auto'")
+        self.coordinates = coordinates
+        #: The coordinates in use: "fitted" or "charge" (``coordinates="auto"``: "fitted" with the table
+        #: engine, where the fit decays faster than the charge shear; set when the chains first run).
+        self.coordinates_used = "charge" if self.engine_used == "cone" or coordinates == "charge" else None
+        self._kernel = None
         self._tables = None
         if self.engine_used == "table":
             # the tabulated engine advances by whole sweeps and recomputes the network every block
@@ -520,6 +534,7 @@ class UniformSampler(ChainSampler):
         thin, burn = (None, self._requested["burn_in"]) if self.adaptive else (self.thin, self.burn_in)
         return {"chains": self.chains, "thin": thin, "burn_in": burn, "direction": self.direction,
                 "compensation": self.compensation, "engine": self.engine, "overrelax": self.overrelax,
+                "coordinates": self.coordinates,
                 "scaling": self.scaling, "start": self.start, "refresh": self.refresh,
                 "beads": self.beads, "f_bins": list(self.f_bins)}
 
@@ -541,6 +556,9 @@ class UniformSampler(ChainSampler):
         Option("engine", str, "auto", "how coordinate moves are computed: response tables with the far rows "
                "brought up to date only where they could bound the chord (table; regular cyclic slabs), the whole "
                "downstream cone at every move (cone), or table wherever it applies (auto)", choices=ENGINES),
+        Option("coordinates", str, "auto", "coordinates of the coordinate moves: the shear fitted to what the row "
+               "above passes down (fitted; table engine), the charge shear lambda dC (charge), or fitted wherever "
+               "it applies (auto)", choices=COORDINATES),
         Option("overrelax", float, DEFAULT_OVERRELAX, "probability that a move reflects the point about the "
                "midpoint of its chord instead of drawing it uniformly on the chord (overrelaxation)", low=0.0,
                high=1.0, high_open=True),
@@ -870,26 +888,45 @@ class UniformSampler(ChainSampler):
         coef = H.bead_coefficients(self.problem, compact=True)
         D = mask.shape[0]
         N = max(self.problem.n_beads, 1)
-        lam = self.compensation
+        shear = self.shear()
         if self._tables is None:
             bz, bi = (np.ascontiguousarray(a, dtype=np.int64) for a in np.nonzero(self._free))
             rows = np.r_[np.arange(0, D, TABLE_BLOCK_ROWS), D].astype(np.int64)
             first = np.searchsorted(bz, np.arange(D + 1)).astype(np.int64)
-            self._tables = (H.response_tables(mask, ul, ur, coef, lam), (rows, first, bz, bi))
+            self._tables = (H.response_tables(mask, ul, ur, coef, shear), (rows, first, bz, bi))
         tables, blocks = self._tables
         u = state.get("u")
         if u is None:
             u = np.zeros(mask.shape)
-            H.sheared_of_p(mask, ul, ur, lid, w, coef, lam, np.ascontiguousarray(state["x"], dtype=float), u)
+            H.sheared_of_p(mask, ul, ur, lid, w, coef, shear, np.ascontiguousarray(state["x"], dtype=float), u)
         nb_sweeps, thin = -(-int(n_burn) // N), self.thin // N
         out = np.zeros((int(n_keep),) + mask.shape)
         t0, c0 = time.perf_counter(), time.process_time()
-        stuck, p = H.table_chain((mask, ul, ur, bool(cyclic), lid, w), coef, tables, blocks, (lam, self.overrelax),
+        stuck, p = H.table_chain((mask, ul, ur, bool(cyclic), lid, w), coef, tables, blocks, (shear, self.overrelax),
                                  state["rng"], u, (nb_sweeps, int(n_keep), thin), out)
         state["u"] = u
         state["x"] = p
         _account(state, (nb_sweeps + int(n_keep) * thin) * N, stuck, t0, c0)
         return out
+
+    def shear(self):
+        """The shear of the table engine's coordinates, ``(lam, kernel)`` (:func:`granlp.samplers._hitrun.forward_sheared`).
+
+        With the fitted coordinates the kernel is :func:`granlp.samplers._shear.fit_kernel`
+        of the problem (fitted on first use, the same for every chain and seed) and
+        ``lam`` is unused; with the charge shear the kernel is empty and ``lam`` is
+        ``compensation``.
+
+        Returns
+        -------
+        tuple (float, numpy.ndarray (4, k))
+        """
+        if self.coordinates_used is None:
+            self._kernel = fit_kernel(self.problem)
+            self.coordinates_used = "charge" if self._kernel is None else "fitted"
+        if self.coordinates_used == "fitted":
+            return (0.0, self._kernel)
+        return (self.compensation, H.NO_KERNEL)
 
     def _chain(self, c_ss, n_keep):
         """One whole chain from SeedSequence ``c_ss``: (stored p, stuck steps, wall s, CPU s, start)."""

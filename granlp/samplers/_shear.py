@@ -1,0 +1,121 @@
+"""Fitted coordinates of the uniform sampler's table engine.
+
+The coordinate moves of :mod:`granlp.samplers.uniform` act on sheared coordinates
+``u``: ``p(z, i) = u(z, i) + s(z, i)``, where the shift ``s`` depends only on the rows
+above ``z``.  The map ``u -> p`` is then unit lower-triangular (in the order of the
+rows), its Jacobian is 1, and the uniform law in ``u`` is exactly the uniform law in
+``p``, whatever the shift.  The shift decides how well coordinate moves mix.
+
+The charge shear ``s = lam (v1 + v2)`` (the charge the bead receives) makes the
+response of the charges to one move decay like ``1/depth`` only, and the lowest
+lateral modes of the charge field, and the row mean of ``p`` (the horizontal stress
+of the row), relax over hundreds of sweeps.  The fitted shear is the best linear
+prediction of ``p`` from what the row above passes down:
+
+    s(z, i) = sum_{c, d} kernel[c, d] y_c(z - 1, (i + d) mod width),
+    y = (q1, q2, s1, s2),
+
+with ``kernel`` the least-squares regression of ``p`` on ``y`` over the states of a
+short pilot chain of the flat measure (charge shear) on a slab of the same width,
+contact law, lid and weight.  In these coordinates ``u`` is the part of ``p`` that
+the state above does not predict (an innovation): the coordinates are nearly
+uncorrelated under the target, and the response to a move decays within tens of
+rows.  The regression is translation invariant (pooled over the columns), so the
+response tables of the table engine still apply.
+
+The kernel is a fixed function of the problem: the pilot has a fixed seed
+(:data:`FIT_SEED`), so that the same problem always gets the same coordinates, the
+chains of a seed are reproducible, and the kernel does not depend on any chain's
+state (the uniform law stays exactly invariant).  Its quality only changes the
+speed of mixing, never the law sampled.
+"""
+
+import numpy as np
+
+from . import _hitrun as H
+
+__all__ = ["fit_kernel", "FIT_DEPTH", "FIT_SEED", "FIT_STATES", "FIT_BURN_SWEEPS", "FIT_CHECK_DEPTH"]
+
+#: Depth of the pilot slab (the problem itself when it is not deeper).
+FIT_DEPTH = 48
+#: Seed of the pilot chain (fixed: the coordinates are a function of the problem).
+FIT_SEED = 20261217
+#: States of the pilot used in the regression (one per sweep).
+FIT_STATES = 100
+#: Sweeps of the pilot before its first state.
+FIT_BURN_SWEEPS = 100
+#: Rows below a move at which the fitted response is compared with the charge shear's.
+FIT_CHECK_DEPTH = 100
+
+_CACHE = {}
+
+
+def _pilot_problem(problem):
+    from ..geometry import slab
+    from ..problem import Problem
+    g = problem.geometry
+    D, W = g.mask.shape
+    if D <= FIT_DEPTH:
+        return problem
+    return Problem(slab(W, FIT_DEPTH, lid=np.asarray(g.lid), weight=g.weight), problem.law)
+
+
+def _regression(sampler, states):
+    """Least-squares kernel (4, width) of ``p`` on the row above's ``(q1, q2, s1, s2)``."""
+    mask, ul, ur, _, lid, w, coef = sampler._static
+    D, W = mask.shape
+    z0 = 4 if D >= 12 else 1
+    cols = (np.arange(W)[:, None] + np.arange(W)[None, :]) % W  # [i, d] -> column i + d
+    n_feat = 4 * W
+    ata = np.zeros((n_feat, n_feat))
+    atb = np.zeros(n_feat)
+    f = [np.zeros((D, W)) for _ in range(4)]
+    for p in states:
+        p = np.ascontiguousarray(p, dtype=float)
+        H.forward(mask, ul, ur, lid, w, coef, p, *f)
+        y = np.stack(f)[:, z0 - 1:D - 1]  # (4, rows, W): what each row receives from above
+        a = y[:, :, cols].transpose(1, 2, 0, 3).reshape(-1, n_feat)  # (rows W, 4 W), [c, d] order
+        ata += a.T @ a
+        atb += a.T @ p[z0:].reshape(-1)
+    ridge = 1e-12 * max(np.trace(ata), 1e-300) / n_feat
+    return np.linalg.solve(ata + ridge * np.eye(n_feat), atb).reshape(4, W)
+
+
+def fit_kernel(problem):
+    """The fitted shear kernel of a regular cyclic slab (module docstring).
+
+    Parameters
+    ----------
+    problem : Problem
+        A regular cyclic slab whose every bead carries force (the table engine's).
+
+    Returns
+    -------
+    kernel : float array (4, width) or None
+        ``kernel[c, d]``: the weight of component ``c`` of ``(q1, q2, s1, s2)`` of the
+        bead ``d`` columns to the right in the row above (units: ``p`` per unit force,
+        dimensionless).  None when the fitted response to a move does not decay faster
+        than the charge shear's (then the charge shear is kept).
+    """
+    from .uniform import DEFAULT_COMPENSATION, UniformSampler
+    pilot = _pilot_problem(problem)
+    g = pilot.geometry
+    key = (g.mask.shape, float(pilot.law.mu), float(pilot.law.bias), np.asarray(g.lid).tobytes(),
+           float(g.weight), problem.geometry.mask.shape[0])
+    if key in _CACHE:
+        return _CACHE[key]
+    n = pilot.n_beads
+    s = UniformSampler(pilot, chains=1, thin=n, burn_in=FIT_BURN_SWEEPS * n, coordinates="charge", engine="table")
+    state = s.start_chain(np.random.SeedSequence(FIT_SEED))
+    states = s.advance(state, s.burn_in, FIT_STATES)
+    kernel = _regression(s, states)
+    mask, ul, ur = (np.ascontiguousarray(a) for a in (problem.geometry.mask, problem.geometry.upper_left,
+                                                    problem.geometry.upper_right))
+    coef = H.bead_coefficients(problem, compact=True)
+    D = mask.shape[0]
+    k = min(FIT_CHECK_DEPTH, D - 1)
+    fitted = H.response_tables(mask, ul, ur, coef, (0.0, kernel))[1][k]
+    charge = H.response_tables(mask, ul, ur, coef, (DEFAULT_COMPENSATION, H.NO_KERNEL))[1][k]
+    result = kernel if (np.isfinite(fitted) and fitted <= charge) else None
+    _CACHE[key] = result
+    return result
