@@ -34,7 +34,7 @@ import numpy as np
 
 from . import _hitrun as H
 
-__all__ = ["fit_kernel", "FIT_DEPTH", "FIT_SEED", "FIT_STATES", "FIT_BURN_SWEEPS", "FIT_CHECK_DEPTH"]
+__all__ = ["fit_kernel", "decays_faster", "FIT_DEPTH", "FIT_SEED", "FIT_STATES", "FIT_BURN_SWEEPS", "FIT_CHECK_DEPTH"]
 
 #: Depth of the pilot slab (the problem itself when it is not deeper).
 FIT_DEPTH = 48
@@ -91,31 +91,38 @@ def fit_kernel(problem):
 
     Returns
     -------
-    kernel : float array (4, width) or None
+    kernel : float array (4, width)
         ``kernel[c, d]``: the weight of component ``c`` of ``(q1, q2, s1, s2)`` of the
-        bead ``d`` columns to the right in the row above (units: ``p`` per unit force,
-        dimensionless).  None when the fitted response to a move does not decay faster
-        than the charge shear's (then the charge shear is kept).
+        bead ``d`` columns to the right in the row above (dimensionless: ``p`` per
+        unit force).  Cached per problem.
     """
-    from .uniform import DEFAULT_COMPENSATION, UniformSampler
+    from .uniform import UniformSampler
     pilot = _pilot_problem(problem)
     g = pilot.geometry
-    key = (g.mask.shape, float(pilot.law.mu), float(pilot.law.bias), np.asarray(g.lid).tobytes(),
-           float(g.weight), problem.geometry.mask.shape[0])
-    if key in _CACHE:
-        return _CACHE[key]
-    n = pilot.n_beads
-    s = UniformSampler(pilot, chains=1, thin=n, burn_in=FIT_BURN_SWEEPS * n, coordinates="charge", engine="table")
-    state = s.start_chain(np.random.SeedSequence(FIT_SEED))
-    states = s.advance(state, s.burn_in, FIT_STATES)
-    kernel = _regression(s, states)
-    mask, ul, ur = (np.ascontiguousarray(a) for a in (problem.geometry.mask, problem.geometry.upper_left,
-                                                    problem.geometry.upper_right))
+    key = (g.mask.shape, float(pilot.law.mu), float(pilot.law.bias), np.asarray(g.lid).tobytes(), float(g.weight))
+    if key not in _CACHE:
+        n = pilot.n_beads
+        s = UniformSampler(pilot, chains=1, thin=n, burn_in=FIT_BURN_SWEEPS * n, coordinates="charge",
+                           engine="table")
+        state = s.start_chain(np.random.SeedSequence(FIT_SEED))
+        _CACHE[key] = _regression(s, s.advance(state, s.burn_in, FIT_STATES))
+    return _CACHE[key].copy()
+
+
+def decays_faster(problem, kernel, lam):
+    """Whether the response to one move decays faster with ``kernel`` than with the charge shear ``lam``.
+
+    Compared :data:`FIT_CHECK_DEPTH` rows below the move (or at the bottom of a
+    shallower piling): the largest change of any contact law there.
+
+    Returns
+    -------
+    bool
+    """
+    g = problem.geometry
+    mask, ul, ur = (np.ascontiguousarray(a) for a in (g.mask, g.upper_left, g.upper_right))
     coef = H.bead_coefficients(problem, compact=True)
-    D = mask.shape[0]
-    k = min(FIT_CHECK_DEPTH, D - 1)
+    k = min(FIT_CHECK_DEPTH, mask.shape[0] - 1)
     fitted = H.response_tables(mask, ul, ur, coef, (0.0, kernel))[1][k]
-    charge = H.response_tables(mask, ul, ur, coef, (DEFAULT_COMPENSATION, H.NO_KERNEL))[1][k]
-    result = kernel if (np.isfinite(fitted) and fitted <= charge) else None
-    _CACHE[key] = result
-    return result
+    charge = H.response_tables(mask, ul, ur, coef, (lam, H.NO_KERNEL))[1][k]
+    return bool(np.isfinite(fitted) and fitted <= charge)

@@ -243,7 +243,7 @@ from ..errors import BuilderStalledError, InvalidParameterError
 from ..network import cascade
 from ..options import Option
 from . import _hitrun as H
-from ._shear import fit_kernel
+from ._shear import decays_faster, fit_kernel
 from .base import ChainSampler
 
 __all__ = ["UniformSampler", "ConvergenceWarning", "frictionless_p", "halfspaces", "free_parameters",
@@ -495,7 +495,8 @@ class UniformSampler(ChainSampler):
                                         "coordinates='charge' or 'auto'")
         self.coordinates = coordinates
         #: The coordinates in use: "fitted" or "charge" (``coordinates="auto"``: "fitted" with the table
-        #: engine, where the fit decays faster than the charge shear; set when the chains first run).
+        #: engine where the fitted response decays faster than the charge shear's, as on any slab deeper
+        #: than a few tens of rows; set when the chains first run).
         self.coordinates_used = "charge" if self.engine_used == "cone" or coordinates == "charge" else None
         self._kernel = None
         self._tables = None
@@ -923,7 +924,8 @@ class UniformSampler(ChainSampler):
         """
         if self.coordinates_used is None:
             self._kernel = fit_kernel(self.problem)
-            self.coordinates_used = "charge" if self._kernel is None else "fitted"
+            keep = self.coordinates == "fitted" or decays_faster(self.problem, self._kernel, self.compensation)
+            self.coordinates_used = "fitted" if keep else "charge"
         if self.coordinates_used == "fitted":
             return (0.0, self._kernel)
         return (self.compensation, H.NO_KERNEL)
