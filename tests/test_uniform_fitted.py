@@ -54,7 +54,7 @@ def test_fitted_map_is_inverted_and_its_table_is_the_recursion():
     pr = Problem.create(slab(9, 30), 0.4)
     s = UniformSampler(pr, coordinates="fitted")
     shear = s.shear()
-    assert s.coordinates_used == "fitted" and shear[1].shape == (4, 9) and np.abs(shear[1]).max() > 0.1
+    assert s.coordinates_used == "fitted" and shear[1].shape == (4, 9, 9) and np.abs(shear[1]).max() > 0.1
     mask, ul, ur, lid, w, coef = _lattice(pr)
     p0 = s.start_point(np.random.default_rng(3))[0]
     u = np.zeros(mask.shape)
@@ -119,7 +119,7 @@ def test_kernel_is_a_function_of_the_problem_and_decays_faster():
     assert np.array_equal(a, b)
     assert _shear.decays_faster(pr, a, 0.5 / np.tan(np.pi / 3))
     mask, ul, ur, lid, w, coef = _lattice(pr)
-    fitted = H.response_tables(mask, ul, ur, coef, (0.0, a))[1]
+    fitted = H.response_tables(mask, ul, ur, coef, (0.0, _shear.circulant(a)))[1]
     charge = H.response_tables(mask, ul, ur, coef, (0.5 / np.tan(np.pi / 3), H.NO_KERNEL))[1]
     # tens of rows below a move the fitted response is far smaller
     assert fitted[60] < 0.2 * charge[60]

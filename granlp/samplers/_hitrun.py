@@ -512,35 +512,27 @@ def chain_kernel(grid, coef, scale, move, beads, kind, rng, p, counts, out_p):
 
 
 #: The kernel of the charge shear (no kernel): ``shear = (lam, NO_KERNEL)``.
-NO_KERNEL = np.zeros((4, 0))
+NO_KERNEL = np.zeros((4, 0, 0))
 
 
 @numba.njit(cache=True, inline="always")
-def _shear(shear, q1, q2, s1, s2, z, i, v1, v2):
-    """``p - u`` of bead ``(z, i)``: the part of its ``p`` fixed by the rows above.
+def _row_shift(kern, q1, q2, s1, s2, z, out):
+    """``p - u`` of every bead of row ``z`` with a kernel on the row above (0 in the top row).
 
-    ``shear = (lam, kernel)``.  Without a kernel (``kernel.shape[1] == 0``) the
-    charge shear ``lam (v1 + v2)``, ``v1 + v2`` the charge the bead receives plus
-    its weight.  With one, ``kernel[c, d]`` weighs component ``c`` of
-    ``(q1, q2, s1, s2)`` of bead ``(z - 1, (i + d) mod width)`` (0 in the top row):
-    a translation-invariant linear function of everything the row above passes
-    down (the fitted coordinates of :mod:`granlp.samplers._shear`).
+    ``kern[c, j, i]`` weighs component ``c`` of ``(q1, q2, s1, s2)`` of bead
+    ``(z - 1, j)`` in the shift of bead ``(z, i)`` (a circulant: the fitted
+    coordinates of :mod:`granlp.samplers._shear`).  Writes ``out[:width]``.
     """
-    lam, kern = shear
-    nd = kern.shape[1]
-    if nd == 0:
-        return lam * (v1 + v2)
-    if z == 0:
-        return 0.0
     W = q1.shape[1]
-    x = 0.0
-    for d in range(nd):
-        j = i + d
-        if j >= W:
-            j -= W
-        x += kern[0, d] * q1[z - 1, j] + kern[1, d] * q2[z - 1, j] + kern[2, d] * s1[z - 1, j] \
-            + kern[3, d] * s2[z - 1, j]
-    return x
+    for i in range(W):
+        out[i] = 0.0
+    if z == 0:
+        return
+    for j in range(W):
+        y0, y1, y2, y3 = q1[z - 1, j], q2[z - 1, j], s1[z - 1, j], s2[z - 1, j]
+        k0, k1, k2, k3 = kern[0, j], kern[1, j], kern[2, j], kern[3, j]
+        for i in range(W):
+            out[i] += k0[i] * y0 + k1[i] * y1 + k2[i] * y2 + k3[i] * y3
 
 
 @numba.njit(cache=True)
@@ -548,14 +540,21 @@ def forward_sheared(mask, ul, ur, lid, w, coef, shear, u, z_from, f):
     """Free parameters and forces from the sheared coordinates ``u``, rows ``z_from`` and below.
 
     ``f = (p, q1, q2, s1, s2)`` is written in place for rows ``z >= z_from`` (the
-    rows above must be those of the same ``u``): ``p = u + _shear(...)`` (the
-    charge shear ``lam (v1 + v2)``, ``v1 + v2`` the charge the bead receives plus
-    its weight, or a kernel on the row above: :func:`_shear`), then eq. (5).  With
-    ``lid = 0`` and ``w = 0`` it gives the linear response to a direction ``du``.
+    rows above must be those of the same ``u``): ``p = u + s``, then eq. (5).
+    ``shear = (lam, kern)``: without a kernel (``kern.shape[1] == 0``) the charge
+    shear ``s = lam (v1 + v2)``, ``v1 + v2`` the charge the bead receives plus its
+    weight; with one, ``s`` is the kernel applied to everything the row above passes
+    down (:func:`_row_shift`).  With ``lid = 0`` and ``w = 0`` it gives the linear
+    response to a direction ``du``.
     """
     p, q1, q2, s1, s2 = f
     D, W = mask.shape
+    lam, kern = shear
+    fitted = kern.shape[1] > 0
+    sh = np.zeros(W)
     for z in range(z_from, D):
+        if fitted:
+            _row_shift(kern, q1, q2, s1, s2, z, sh)
         for i in range(W):
             if not mask[z, i]:
                 p[z, i] = 0.0
@@ -566,7 +565,7 @@ def forward_sheared(mask, ul, ur, lid, w, coef, shear, u, z_from, f):
                 continue
             Q1, Q2, S1, S2 = K.incoming(ul, ur, lid, q1, q2, s1, s2, z, i)
             v1, v2 = K.bead_base(coef, z, i, Q1, Q2, S1, S2, w)
-            x = u[z, i] + _shear(shear, q1, q2, s1, s2, z, i, v1, v2)
+            x = u[z, i] + (sh[i] if fitted else lam * (v1 + v2))
             p[z, i] = x
             x1, x2 = vertex_split(S1 + S2, x)
             q1[z, i], q2[z, i] = K.bead_shift(coef, z, i, v1, v2, x)
@@ -596,8 +595,8 @@ def response_tables(mask, ul, ur, coef, shear):
         The lattice (every bead present, cyclic).
     coef : float array (4,)
         The 60 degree slopes (the compact :func:`bead_coefficients`).
-    shear : tuple (float, float array (4, k))
-        Shear of the coordinates, ``(lam, kernel)`` (:func:`_shear`).
+    shear : tuple (float, float array (4, k, k))
+        Shear of the coordinates, ``(lam, kern)`` (:func:`forward_sheared`).
 
     Returns
     -------
@@ -630,7 +629,7 @@ def response_tables(mask, ul, ur, coef, shear):
 
 @numba.njit(cache=True)
 def sheared_of_p(mask, ul, ur, lid, w, coef, shear, p, u):
-    """The sheared coordinates ``u = p - _shear(...)`` of the network with free parameters ``p``.
+    """The sheared coordinates ``u = p - s`` (:func:`forward_sheared`) of the network with free parameters ``p``.
 
     :func:`forward_sheared` of ``u`` gives ``p`` back (up to rounding).  Writes ``u``.
     """
@@ -639,7 +638,12 @@ def sheared_of_p(mask, ul, ur, lid, w, coef, shear, p, u):
     q2 = np.zeros((D, W))
     s1 = np.zeros((D, W))
     s2 = np.zeros((D, W))
+    lam, kern = shear
+    fitted = kern.shape[1] > 0
+    sh = np.zeros(W)
     for z in range(D):
+        if fitted:
+            _row_shift(kern, q1, q2, s1, s2, z, sh)
         for i in range(W):
             u[z, i] = 0.0
             if not mask[z, i]:
@@ -647,7 +651,7 @@ def sheared_of_p(mask, ul, ur, lid, w, coef, shear, p, u):
             Q1, Q2, S1, S2 = K.incoming(ul, ur, lid, q1, q2, s1, s2, z, i)
             v1, v2 = K.bead_base(coef, z, i, Q1, Q2, S1, S2, w)
             x = p[z, i]
-            u[z, i] = x - _shear(shear, q1, q2, s1, s2, z, i, v1, v2)
+            u[z, i] = x - (sh[i] if fitted else lam * (v1 + v2))
             x1, x2 = vertex_split(S1 + S2, x)
             q1[z, i], q2[z, i] = K.bead_shift(coef, z, i, v1, v2, x)
             s1[z, i] = x1

@@ -34,7 +34,7 @@ import numpy as np
 
 from . import _hitrun as H
 
-__all__ = ["fit_kernel", "decays_faster", "FIT_DEPTH", "FIT_SEED", "FIT_STATES", "FIT_BURN_SWEEPS", "FIT_CHECK_DEPTH"]
+__all__ = ["fit_kernel", "decays_faster", "circulant", "FIT_DEPTH", "FIT_SEED", "FIT_STATES", "FIT_BURN_SWEEPS", "FIT_CHECK_DEPTH"]
 
 #: Depth of the pilot slab (the problem itself when it is not deeper).
 FIT_DEPTH = 48
@@ -109,6 +109,23 @@ def fit_kernel(problem):
     return _CACHE[key].copy()
 
 
+def circulant(kernel):
+    """The kernel as the table engine applies it: ``out[c, j, i] = kernel[c, (j - i) mod width]``.
+
+    Parameters
+    ----------
+    kernel : float array (4, width)
+        :func:`fit_kernel`.
+
+    Returns
+    -------
+    float array (4, width, width)
+    """
+    W = kernel.shape[1]
+    d = (np.arange(W)[:, None] - np.arange(W)[None, :]) % W  # [j, i] -> (j - i) mod W
+    return np.ascontiguousarray(kernel[:, d])
+
+
 def decays_faster(problem, kernel, lam):
     """Whether the response to one move decays faster with ``kernel`` than with the charge shear ``lam``.
 
@@ -123,6 +140,6 @@ def decays_faster(problem, kernel, lam):
     mask, ul, ur = (np.ascontiguousarray(a) for a in (g.mask, g.upper_left, g.upper_right))
     coef = H.bead_coefficients(problem, compact=True)
     k = min(FIT_CHECK_DEPTH, mask.shape[0] - 1)
-    fitted = H.response_tables(mask, ul, ur, coef, (0.0, kernel))[1][k]
+    fitted = H.response_tables(mask, ul, ur, coef, (0.0, circulant(kernel)))[1][k]
     charge = H.response_tables(mask, ul, ur, coef, (lam, H.NO_KERNEL))[1][k]
     return bool(np.isfinite(fitted) and fitted <= charge)

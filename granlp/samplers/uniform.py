@@ -243,7 +243,7 @@ from ..errors import BuilderStalledError, InvalidParameterError
 from ..network import cascade
 from ..options import Option
 from . import _hitrun as H
-from ._shear import decays_faster, fit_kernel
+from ._shear import circulant, decays_faster, fit_kernel
 from .base import ChainSampler
 
 __all__ = ["UniformSampler", "ConvergenceWarning", "frictionless_p", "halfspaces", "free_parameters",
@@ -258,8 +258,11 @@ DIRECTIONS = {"hitrun": H.HITRUN, "coordinate": H.COORDINATE, "mixed": H.MIXED}
 ENGINES = ("auto", "table", "cone")
 #: Coordinates of the coordinate moves (module docstring, "Fitted coordinates").
 COORDINATES = ("auto", "fitted", "charge")
-#: Rows per block of the tabulated engine (:func:`granlp.samplers._hitrun.table_sweep`).
-TABLE_BLOCK_ROWS = 1
+#: Rows per block of the tabulated engine (:func:`granlp.samplers._hitrun.table_sweep`), by coordinates:
+#: the fitted response decays within tens of rows, so the network is recomputed every 16 rows (measured
+#: at 15 x 1000: 820, 266, 245 and 299 ms per sweep for 1, 8, 16 and 32 rows); the charge shear's
+#: slowly decaying response keeps one row (the earlier chains).
+TABLE_BLOCK_ROWS = {"fitted": 16, "charge": 1}
 #: Default compensation ``lambda`` of the sheared coordinates ``u`` (``dp = du + lambda dC``).
 DEFAULT_COMPENSATION = 0.5 / TAN
 #: Default probability that a move reflects the point about its chord's midpoint (module docstring, "Moves").
@@ -892,7 +895,7 @@ class UniformSampler(ChainSampler):
         shear = self.shear()
         if self._tables is None:
             bz, bi = (np.ascontiguousarray(a, dtype=np.int64) for a in np.nonzero(self._free))
-            rows = np.r_[np.arange(0, D, TABLE_BLOCK_ROWS), D].astype(np.int64)
+            rows = np.r_[np.arange(0, D, TABLE_BLOCK_ROWS[self.coordinates_used]), D].astype(np.int64)
             first = np.searchsorted(bz, np.arange(D + 1)).astype(np.int64)
             self._tables = (H.response_tables(mask, ul, ur, coef, shear), (rows, first, bz, bi))
         tables, blocks = self._tables
@@ -920,14 +923,14 @@ class UniformSampler(ChainSampler):
 
         Returns
         -------
-        tuple (float, numpy.ndarray (4, k))
+        tuple (float, numpy.ndarray (4, k, k))
         """
         if self.coordinates_used is None:
             self._kernel = fit_kernel(self.problem)
             keep = self.coordinates == "fitted" or decays_faster(self.problem, self._kernel, self.compensation)
             self.coordinates_used = "fitted" if keep else "charge"
         if self.coordinates_used == "fitted":
-            return (0.0, self._kernel)
+            return (0.0, circulant(self._kernel))
         return (self.compensation, H.NO_KERNEL)
 
     def _chain(self, c_ss, n_keep):
