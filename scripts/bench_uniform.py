@@ -24,21 +24,23 @@ Usage::
     timeout 600 python scripts/bench_uniform.py --sizes 15x50 --disorder 3      # per-contact angles
     python scripts/bench_uniform.py --response [--disorder 3]                   # shear choice
     timeout 3000 python scripts/bench_uniform.py --schedules --sizes 15x50 --count 400  # fixed vs measured
-    python scripts/bench_uniform.py --engines            # table engine (default) vs cone engine, 4 sizes
+    python scripts/bench_uniform.py --engines            # fitted vs charge coordinates vs cone engine, 4 sizes
     python scripts/bench_uniform.py --engines --sizes 15x200 --engine-list table --overrelax 0 0.9 0.98
     python scripts/bench_uniform.py --collective --sizes 15x50 15x200    # collective moves vs the default
 
 ``--engines`` runs the sampler itself (``UniformSampler.run_chains``, fixed schedule:
 ``--burn-sweeps`` sweeps, then ``--per`` states per chain over ``--sweeps`` sweeps) with
-the table engine (the default) and the cone engine (the earlier method) from the same
-seed, on 15 x 50, 15 x 200, 15 x 1000 and 50 x 100 by default; the cone engine only
+the table engine in fitted coordinates (the default, ``table``), the table engine in
+the charge shear (the earlier default, ``table-charge``) and the cone engine (the
+earlier method) from the same seed, on 15 x 50, 15 x 200, 15 x 1000 and 50 x 100 by
+default; the cone engine only
 where its estimated cost is below ``--cone-budget`` CPU seconds.  It prints the CPU
 seconds per effective sample of the bottom layer's charges and of the P(f) bins, the
 sweeps per effective sample, and the growth exponents with the number of beads.
 ``--overrelax A [A ...]`` runs every engine with each of these reflection
 probabilities (``UniformSampler(overrelax=A)``), from the same seed in the same run
-(default: the sampler's default only); ``--engine-list table`` leaves the cone
-engine out.
+(default: the sampler's default only); ``--engine-list table table-charge`` leaves the
+cone engine out.
 
 ``--schedules`` compares, on each size (and each ``--overrelax``), the fixed schedule of
 earlier versions (thin one sweep, burn-in 100 sweeps) with the default, measured one (``thin=None``) for
@@ -254,8 +256,11 @@ def engine_run(problem, engine, chains, sweeps, per, burn_sweeps, seed, overrela
     D, W = problem.shape
     every = max(1, sweeps // per)
     beads = [(D - 1, i) for i in sorted({0, W // 4, W // 2, (3 * W) // 4})]
+    label = engine
+    engine, coordinates = ("table", "charge") if engine == "table-charge" else (engine, "auto")
     s = UniformSampler(problem, chains=chains, thin=every * N, burn_in=burn_sweeps * N, engine=engine, beads=beads,
-                       overrelax=overrelax)
+                       overrelax=overrelax, coordinates=coordinates)
+    s.shear() if s.engine_used == "table" else None  # fit the coordinates outside the timed chains
     s._warm()
     res = s.run_chains(per, seed=seed)
     d = res.diagnostics
@@ -264,7 +269,7 @@ def engine_run(problem, engine, chains, sweeps, per, burn_sweeps, seed, overrela
     bins = min(v["ess_bulk"] for k, v in q.items() if k.startswith("P("))
     cpu = d["cpu_seconds"]
     total_sweeps = chains * (burn_sweeps + per * every)
-    return {"engine": s.engine_used, "overrelax": overrelax, "cpu_seconds": cpu, "ms_per_sweep": 1e3 * cpu / total_sweeps,
+    return {"engine": label if label == "table-charge" else s.engine_used, "overrelax": overrelax, "cpu_seconds": cpu, "ms_per_sweep": 1e3 * cpu / total_sweeps,
             "max_rhat": d["max_rhat"], "ess_charges": ch, "ess_bins": bins,
             "cpu_per_ess_charges": cpu / ch, "cpu_per_ess_bins": cpu / bins,
             "sweeps_per_ess": chains * per * every / min(ch, bins)}
@@ -326,6 +331,13 @@ def engines_table(sizes, mu, chains, sweeps, per, burn_sweeps, seed, cone_budget
                 print(f"  {'':>9s} reflect {a:g}, ratio cone / table: {c['ms_per_sweep'] / t['ms_per_sweep']:.2f} "
                       f"per sweep, {c['cpu_per_ess_charges'] / t['cpu_per_ess_charges']:.2f} per effective sample "
                       "of the charges", flush=True)
+        for a in overrelax:
+            if ("table-charge", a) in out and ("table", a) in out:
+                c, t = out[("table-charge", a)], out[("table", a)]
+                print(f"  {'':>9s} reflect {a:g}, ratio charge shear / fitted coordinates (table engine): "
+                      f"{c['ms_per_sweep'] / t['ms_per_sweep']:.2f} per sweep, CPU s per effective sample "
+                      f"{c['cpu_per_ess_charges'] / t['cpu_per_ess_charges']:.2f} (charges), "
+                      f"{c['cpu_per_ess_bins'] / t['cpu_per_ess_bins']:.2f} (P(f) bins)", flush=True)
         for engine in engines:
             base = out.get((engine, overrelax[0]))
             for a in overrelax[1:]:
@@ -550,7 +562,8 @@ def main(argv=None):
     ap.add_argument("--collective-specs", nargs="+", default=list(COLLECTIVE_SPECS),
                     help="with --collective: mixtures 'moves,max_log2_rows,max_mode,profile' (moves 'D': one per row "
                          "per sweep; profile 0 flat, 1 sine bump in depth)")
-    ap.add_argument("--engine-list", nargs="+", choices=("table", "cone"), default=["table", "cone"],
+    ap.add_argument("--engine-list", nargs="+", choices=("table", "table-charge", "cone"),
+                    default=["table", "table-charge", "cone"],
                     help="with --engines: the engines to run (default both)")
     args = ap.parse_args(argv)
     if args.engines:
