@@ -29,6 +29,20 @@ diverge exponentially.  On a 15 x 50 slab at ``mu = 0.4`` this multiplied the ES
 per second of the charges by about 10 (also for hopsy's sampler given the same
 coordinates).  ``compensation=0`` gives plain ``p``.
 
+Fitted coordinates (``coordinates``)
+------------------------------------
+Any shift ``p - u`` that depends only on the rows above keeps ``T`` unit
+lower-triangular, so the flat measure stays exact whatever the shift.  With the table
+engine the default (``coordinates="auto"``) is the shift fitted by
+:mod:`granlp.samplers._shear`: the least-squares prediction of ``p`` from everything
+the row above passes down (a translation-invariant kernel on ``(q1, q2, s1, s2)`` of
+the row above, fitted once per problem on a fixed-seed pilot chain).  ``u`` is then
+the part of ``p`` the state above does not predict; the response to a move decays
+within tens of rows, and the slow modes of the charge shear (the row mean of ``p``,
+the lowest lateral modes of the charge field) relax over tens of sweeps instead of
+hundreds (docs/uniform.md, "Fitted coordinates").  ``coordinates="charge"`` keeps the
+charge shear above (the earlier chains); the cone engine always uses it.
+
 Geometric disorder (per-contact angles)
 ---------------------------------------
 With per-contact angles (``slab(..., disorder=d)``, ``docs/disorder.md``) a bead's
@@ -427,6 +441,13 @@ class UniformSampler(ChainSampler):
         current one about the chord's midpoint instead of a uniform point of the
         chord (module docstring, "Moves"; default :data:`DEFAULT_OVERRELAX`).  Every
         move kind and engine.
+    coordinates : {"auto", "fitted", "charge"}
+        Coordinates of the coordinate moves (module docstring, "Fitted coordinates"):
+        ``"fitted"`` (the shift of ``p`` fitted to what the row above passes down;
+        table engine only), ``"charge"`` (the charge shear ``lambda dC`` of
+        ``compensation``), ``"auto"`` (default: fitted wherever the table engine runs
+        and the fitted response decays faster).  The coordinates in use are
+        ``coordinates_used``.
     """
 
     name = "uniform"
