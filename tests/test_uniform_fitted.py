@@ -84,7 +84,7 @@ def test_fitted_chains_match_rejection_sampling(shape, mu):
     pr = Problem.create(slab(*shape, lid=1.0), mu)
     s = UniformSampler(pr, chains=4, thin=3 * pr.n_beads, burn_in=50 * pr.n_beads, coordinates="fitted")
     nets = _run(s, 4000, seed=5)  # every network through the shared checker
-    assert s.coordinates_used == "fitted" and check(nets).ok
+    assert s.coordinates_used == "fitted" and s.diagnostics["coordinates"] == "fitted" and check(nets).ok
     p = free_parameters(nets)[:, pr.geometry.mask]
     ref = rejection_samples(pr, 4000, seed=6)
     charge_ref = np.stack([sum(s.forces(x.reshape(pr.geometry.mask.shape))[:2])[-1] for x in ref[:1000]])

@@ -1036,7 +1036,8 @@ class UniformSampler(ChainSampler):
         chains, per = first.shape
         cpu = cost.get("cpu_seconds", 0.0)
         steps = cost.get("steps", 0)
-        d = {"chains": chains, "per_chain": per, "engine": self.engine_used, "steps": steps,
+        d = {"chains": chains, "per_chain": per, "engine": self.engine_used, "coordinates": self.coordinates_used,
+             "steps": steps,
              "seconds": cost.get("seconds", 0.0),
              "cpu_seconds": cpu, "steps_per_second": steps / cpu if cpu > 0 else math.inf,
              "stuck_steps": cost.get("stuck_steps", 0)}
