@@ -6,8 +6,8 @@
   samples (every ``p`` and the bottom charges), and the same statistic rejects a chain
   whose chord is computed with the response of other coordinates;
 - the kernel is a function of the problem (the same for two samplers, any seed),
-  the response to a move decays faster than with the charge shear on a deep slab,
-  ``auto`` picks the fitted coordinates there, chains of a seed are reproducible, and
+  the response to a move decays, faster than with the charge shear on a deep slab at
+  mu = 0.4, ``auto`` picks the fitted coordinates there and not on a shallow slab, chains of a seed are reproducible, and
   bad settings are refused.
 """
 
@@ -117,7 +117,7 @@ def test_kernel_is_a_function_of_the_problem_and_decays_faster():
     _shear._CACHE.clear()
     b = _shear.fit_kernel(Problem.create(slab(15, 120), 0.4))
     assert np.array_equal(a, b)
-    assert _shear.decays_faster(pr, a, 0.5 / np.tan(np.pi / 3))
+    assert _shear.decays(pr, a)
     mask, ul, ur, lid, w, coef = _lattice(pr)
     fitted = H.response_tables(mask, ul, ur, coef, (0.0, _shear.circulant(a)))[1]
     charge = H.response_tables(mask, ul, ur, coef, (0.5 / np.tan(np.pi / 3), H.NO_KERNEL))[1]
@@ -126,6 +126,10 @@ def test_kernel_is_a_function_of_the_problem_and_decays_faster():
     s = UniformSampler(pr)
     s.shear()
     assert s.coordinates_used == "fitted" and s.options()["coordinates"] == "auto"
+    # a slab shallower than FIT_MIN_ROWS keeps the charge shear unless asked
+    shallow = UniformSampler(Problem.create(slab(6, _shear.FIT_MIN_ROWS - 1), 0.4))
+    shallow.shear()
+    assert shallow.coordinates_used == "charge"
 
 
 def test_same_seed_same_chains_and_charge_is_the_earlier_engine():

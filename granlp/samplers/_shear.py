@@ -34,7 +34,7 @@ import numpy as np
 
 from . import _hitrun as H
 
-__all__ = ["fit_kernel", "decays_faster", "circulant", "FIT_DEPTH", "FIT_SEED", "FIT_STATES", "FIT_BURN_SWEEPS", "FIT_CHECK_DEPTH"]
+__all__ = ["fit_kernel", "decays", "circulant", "FIT_MIN_ROWS", "FIT_DEPTH", "FIT_SEED", "FIT_STATES", "FIT_BURN_SWEEPS", "FIT_CHECK_DEPTH"]
 
 #: Depth of the pilot slab (the problem itself when it is not deeper).
 FIT_DEPTH = 48
@@ -44,8 +44,11 @@ FIT_SEED = 20261217
 FIT_STATES = 100
 #: Sweeps of the pilot before its first state.
 FIT_BURN_SWEEPS = 100
-#: Rows below a move at which the fitted response is compared with the charge shear's.
+#: Rows below a move at which the fitted response must have decayed (:func:`decays`).
 FIT_CHECK_DEPTH = 100
+#: Fewest rows of a slab on which ``coordinates="auto"`` fits the coordinates (shallower slabs
+#: keep the charge shear: they mix in a few sweeps with either).
+FIT_MIN_ROWS = 16
 
 _CACHE = {}
 
@@ -126,11 +129,12 @@ def circulant(kernel):
     return np.ascontiguousarray(kernel[:, d])
 
 
-def decays_faster(problem, kernel, lam):
-    """Whether the response to one move decays faster with ``kernel`` than with the charge shear ``lam``.
+def decays(problem, kernel):
+    """Whether the response to one move decays with ``kernel`` (the fitted coordinates are stable).
 
-    Compared :data:`FIT_CHECK_DEPTH` rows below the move (or at the bottom of a
-    shallower piling): the largest change of any contact law there.
+    The largest change of any contact law :data:`FIT_CHECK_DEPTH` rows below a unit
+    move (or at the bottom of a shallower piling) is at most half of that in the
+    move's own row.
 
     Returns
     -------
@@ -140,6 +144,5 @@ def decays_faster(problem, kernel, lam):
     mask, ul, ur = (np.ascontiguousarray(a) for a in (g.mask, g.upper_left, g.upper_right))
     coef = H.bead_coefficients(problem, compact=True)
     k = min(FIT_CHECK_DEPTH, mask.shape[0] - 1)
-    fitted = H.response_tables(mask, ul, ur, coef, (0.0, circulant(kernel)))[1][k]
-    charge = H.response_tables(mask, ul, ur, coef, (lam, H.NO_KERNEL))[1][k]
-    return bool(np.isfinite(fitted) and fitted <= charge)
+    tail = H.response_tables(mask, ul, ur, coef, (0.0, circulant(kernel)))[1]
+    return bool(np.isfinite(tail[k]) and tail[k] <= 0.5 * tail[0])

@@ -257,7 +257,7 @@ from ..errors import BuilderStalledError, InvalidParameterError
 from ..network import cascade
 from ..options import Option
 from . import _hitrun as H
-from ._shear import circulant, decays_faster, fit_kernel
+from ._shear import FIT_MIN_ROWS, circulant, decays, fit_kernel
 from .base import ChainSampler
 
 __all__ = ["UniformSampler", "ConvergenceWarning", "frictionless_p", "halfspaces", "free_parameters",
@@ -446,7 +446,7 @@ class UniformSampler(ChainSampler):
         ``"fitted"`` (the shift of ``p`` fitted to what the row above passes down;
         table engine only), ``"charge"`` (the charge shear ``lambda dC`` of
         ``compensation``), ``"auto"`` (default: fitted wherever the table engine runs
-        and the fitted response decays faster).  The coordinates in use are
+        on at least 16 rows and the fitted response decays).  The coordinates in use are
         ``coordinates_used``.
     """
 
@@ -519,8 +519,8 @@ class UniformSampler(ChainSampler):
                                         "coordinates='charge' or 'auto'")
         self.coordinates = coordinates
         #: The coordinates in use: "fitted" or "charge" (``coordinates="auto"``: "fitted" with the table
-        #: engine where the fitted response decays faster than the charge shear's, as on any slab deeper
-        #: than a few tens of rows; set when the chains first run).
+        #: engine on slabs of at least 16 rows where the fitted response decays; set when the chains
+        #: first run).
         self.coordinates_used = "charge" if self.engine_used == "cone" or coordinates == "charge" else None
         self._kernel = None
         self._tables = None
@@ -583,7 +583,7 @@ class UniformSampler(ChainSampler):
                "downstream cone at every move (cone), or table wherever it applies (auto)", choices=ENGINES),
         Option("coordinates", str, "auto", "coordinates of the coordinate moves: the shear fitted to what the row "
                "above passes down (fitted; table engine), the charge shear lambda dC (charge), or fitted wherever "
-               "it applies (auto)", choices=COORDINATES),
+               "it applies (auto: table engine, at least 16 rows)", choices=COORDINATES),
         Option("overrelax", float, DEFAULT_OVERRELAX, "probability that a move reflects the point about the "
                "midpoint of its chord instead of drawing it uniformly on the chord (overrelaxation)", low=0.0,
                high=1.0, high_open=True),
@@ -948,7 +948,8 @@ class UniformSampler(ChainSampler):
         """
         if self.coordinates_used is None:
             self._kernel = fit_kernel(self.problem)
-            keep = self.coordinates == "fitted" or decays_faster(self.problem, self._kernel, self.compensation)
+            keep = self.coordinates == "fitted" or (self.problem.geometry.mask.shape[0] >= FIT_MIN_ROWS
+                                                     and decays(self.problem, self._kernel))
             self.coordinates_used = "fitted" if keep else "charge"
         if self.coordinates_used == "fitted":
             return (0.0, circulant(self._kernel))
