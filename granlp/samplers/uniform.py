@@ -523,6 +523,7 @@ class UniformSampler(ChainSampler):
         #: first run).
         self.coordinates_used = "charge" if self.engine_used == "cone" or coordinates == "charge" else None
         self._kernel = None
+        self._shear = None
         self._tables = None
         if self.engine_used == "table":
             # the tabulated engine advances by whole sweeps and recomputes the network every block
@@ -946,14 +947,19 @@ class UniformSampler(ChainSampler):
         -------
         tuple (float, numpy.ndarray (4, k, k))
         """
-        if self.coordinates_used is None:
-            self._kernel = fit_kernel(self.problem)
-            keep = self.coordinates == "fitted" or (self.problem.geometry.mask.shape[0] >= FIT_MIN_ROWS
-                                                     and decays(self.problem, self._kernel))
-            self.coordinates_used = "fitted" if keep else "charge"
-        if self.coordinates_used == "fitted":
-            return (0.0, circulant(self._kernel))
-        return (self.compensation, H.NO_KERNEL)
+        if self._shear is None:
+            if self.coordinates_used is None:
+                # (a slab too shallow for auto is not fitted at all)
+                if self.coordinates == "fitted" or self.problem.geometry.mask.shape[0] >= FIT_MIN_ROWS:
+                    self._kernel = fit_kernel(self.problem)
+                keep = self._kernel is not None and (self.coordinates == "fitted"
+                                                     or decays(self.problem, self._kernel))
+                self.coordinates_used = "fitted" if keep else "charge"
+            if self.coordinates_used == "fitted":
+                self._shear = (0.0, circulant(self._kernel))
+            else:
+                self._shear = (self.compensation, H.NO_KERNEL)
+        return self._shear
 
     def _chain(self, c_ss, n_keep):
         """One whole chain from SeedSequence ``c_ss``: (stored p, stuck steps, wall s, CPU s, start)."""
