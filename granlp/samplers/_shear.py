@@ -16,8 +16,8 @@ prediction of ``p`` from what the row above passes down:
     y = (q1, q2, s1, s2),
 
 with ``kernel`` the least-squares regression of ``p`` on ``y`` over the states of a
-short pilot chain of the flat measure (in the charge shear; :data:`FIT_ROUNDS`) on a
-slab of the same width, contact law, lid and weight.  In these coordinates ``u`` is
+short pilot chain of the flat measure (in the charge shear) on a slab of the same
+width, contact law, lid and weight.  In these coordinates ``u`` is
 the part of ``p`` that the state above does not predict (an innovation): the coordinates are nearly
 uncorrelated under the target, and the response to a move decays within tens of
 rows.  The regression is translation invariant (pooled over the columns), so the
@@ -34,7 +34,7 @@ import numpy as np
 
 from . import _hitrun as H
 
-__all__ = ["fit_kernel", "decays", "circulant", "FIT_MIN_ROWS", "FIT_ROUNDS", "FIT_DEPTH", "FIT_SEED", "FIT_STATES", "FIT_BURN_SWEEPS", "FIT_CHECK_DEPTH"]
+__all__ = ["fit_kernel", "decays", "circulant", "FIT_MIN_ROWS", "FIT_DEPTH", "FIT_SEED", "FIT_STATES", "FIT_BURN_SWEEPS", "FIT_CHECK_DEPTH"]
 
 #: Depth of the pilot slab (the problem itself when it is not deeper).
 FIT_DEPTH = 48
@@ -42,10 +42,6 @@ FIT_DEPTH = 48
 FIT_SEED = 20261217
 #: States of the pilot used in the regression (one per sweep).
 FIT_STATES = 100
-#: Rounds of the fit: the first pilot runs in the charge shear, each later one in the
-#: coordinates fitted by the round before.  One round: a second one (measured at 15 x 200)
-#: mixed the mid-depth charge modes faster and the deepest ones slower, no better overall.
-FIT_ROUNDS = 1
 #: Sweeps of the pilot before its first state.
 FIT_BURN_SWEEPS = 100
 #: Rows below a move at which the fitted response must have decayed (:func:`decays`).
@@ -108,16 +104,13 @@ def fit_kernel(problem):
     g = pilot.geometry
     key = (g.mask.shape, float(pilot.law.mu), float(pilot.law.bias), np.asarray(g.lid).tobytes(), float(g.weight))
     if key not in _CACHE:
+        # (one round: a second pilot in the coordinates of the first fit, measured at 15 x 200,
+        # mixed the mid-depth charge modes faster and the deepest ones slower, no better overall)
         n = pilot.n_beads
-        kernel = None
-        root = np.random.SeedSequence(FIT_SEED)
-        for seed in [root] + root.spawn(FIT_ROUNDS - 1):  # the first round from the root itself
-            s = UniformSampler(pilot, chains=1, thin=n, burn_in=FIT_BURN_SWEEPS * n, engine="table",
-                               coordinates="charge" if kernel is None else "fitted")
-            if kernel is not None:  # the previous round's coordinates (no refit of the pilot itself)
-                s._kernel, s.coordinates_used = kernel, "fitted"
-            kernel = _regression(s, s.advance(s.start_chain(seed), s.burn_in, FIT_STATES))
-        _CACHE[key] = kernel
+        s = UniformSampler(pilot, chains=1, thin=n, burn_in=FIT_BURN_SWEEPS * n, coordinates="charge",
+                           engine="table")
+        state = s.start_chain(np.random.SeedSequence(FIT_SEED))
+        _CACHE[key] = _regression(s, s.advance(state, s.burn_in, FIT_STATES))
     return _CACHE[key].copy()
 
 
