@@ -222,7 +222,7 @@ def collective_chain(grid, coef, tables, blocks, move, coll, rng, u, counts, out
         mlog = max(mlog, first[rows[k + 1]] - first[rows[k]])
     work = (np.zeros((D, H.N_LAW * W)), np.zeros((D, W)), np.zeros(D), np.zeros((D, W)), np.zeros(D),
             np.zeros((D, W), dtype=np.int64), np.zeros(mlog, dtype=np.int64), np.zeros(mlog, dtype=np.int64),
-            np.zeros(mlog), np.full(D + 1, math.inf))
+            np.zeros(mlog), np.full(D, math.inf))
     H.forward_sheared(mask, ul, ur, lid, w, coef, shear, u, 0, f)
     H.law_slacks(coef, f, 0, work[0], work[1], work[2])
     H.suffix_min(work[2], 0, work[9])

@@ -730,8 +730,9 @@ def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
     what the logged moves can have taken off, is at least ``T tail[z - z0]``.
 
     ``u`` is the state, ``f = (p, q1, q2, s1, s2)`` its network (exact on entry
-    and on exit); ``work = (S, mbead, mrow, tbead, trow, abead, lz, li, lt)``, with
-    ``S, mbead, mrow`` those of ``f`` on entry (:func:`law_slacks`).
+    and on exit); ``work = (S, mbead, mrow, tbead, trow, abead, lz, li, lt, smin)``,
+    with ``S, mbead, mrow`` those of ``f`` on entry (:func:`law_slacks`) and ``smin``
+    their suffix minima (:func:`suffix_min`).
     """
     mask, ul, ur, cyclic, lid, w = grid
     G, tail, gbead = tables
@@ -811,7 +812,7 @@ def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
 
 @numba.njit(cache=True)
 def suffix_min(mrow, z_from, smin):
-    """``smin[z] = min(mrow[z:])`` for the rows ``z >= z_from`` (``smin`` has one more entry, ``inf``)."""
+    """``smin[z] = min(mrow[z:])`` for the rows ``z >= z_from``."""
     m = math.inf
     for z in range(mrow.shape[0] - 1, z_from - 1, -1):
         m = min(m, mrow[z])
@@ -838,7 +839,7 @@ def table_chain(grid, coef, tables, blocks, move, rng, u, counts, out_p):
         mlog = max(mlog, first[rows[k + 1]] - first[rows[k]])
     work = (np.zeros((D, N_LAW * W)), np.zeros((D, W)), np.zeros(D), np.zeros((D, W)), np.zeros(D),
             np.zeros((D, W), dtype=np.int64), np.zeros(mlog, dtype=np.int64), np.zeros(mlog, dtype=np.int64),
-            np.zeros(mlog), np.full(D + 1, math.inf))
+            np.zeros(mlog), np.full(D, math.inf))
     forward_sheared(mask, ul, ur, lid, w, coef, shear, u, 0, f)
     law_slacks(coef, f, 0, work[0], work[1], work[2])
     suffix_min(work[2], 0, work[9])
