@@ -778,7 +778,10 @@ def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
                     mr = math.inf
                     tr = math.inf
                     for i in range(W):
-                        if not (mbead[z, i] - (tsum - tbead[z, i]) * tail[dd] * c1 >= T * gb[o + i] * c1):
+                        gi = gb[o + i]
+                        # a bead the move does not reach (a zero response: the moved row but the
+                        # moved bead, the columns outside the cone) cannot bound the chord
+                        if gi > 0.0 and not (mbead[z, i] - (tsum - tbead[z, i]) * tail[dd] * c1 >= T * gi * c1):
                             if abead[z, i] < nlog:
                                 mbead[z, i] = _sync_bead(G, z, i, S, lz, li, lt, abead[z, i], nlog, W)
                                 abead[z, i] = nlog
