@@ -6,14 +6,20 @@ small but representative runs (regular and disordered slabs, heaps, a lid, the
 exact sampler's fallbacks and methods, LP vertices from both backends, uniform
 chains, the q-model); :func:`digest` reduces one run to a hex string.
 
-Run as a script to print the digests of the installed granlp as JSON::
+The digests depend on the numerical libraries too (a new release of numpy's
+trigonometric functions or of a solver changes the last bits of a network), so they
+are stored with the versions that made them (:func:`environment`); CI installs
+those versions (``.ci/constraints.txt``).  Run as a script to print the digests of
+the installed granlp, with the environment, as JSON::
 
     python tests/reference_outputs.py > tests/data/reference_digests.json
 """
 
 import hashlib
 import json
+import platform
 import sys
+from importlib.metadata import version
 
 import numpy as np
 
@@ -53,6 +59,18 @@ CASES = {
 }
 
 
+#: Packages whose releases can change the digests (their floating-point results).
+PACKAGES = ("numpy", "scipy", "numba", "llvmlite", "highspy", "clarabel", "cvxpy")
+
+
+def environment():
+    """The versions of :data:`PACKAGES`, of Python (major.minor) and the machine type."""
+    env = {p: version(p) for p in PACKAGES}
+    env["python"] = ".".join(platform.python_version_tuple()[:2])
+    env["machine"] = platform.machine()
+    return env
+
+
 #: Effort fields that measure time, not work: they differ from run to run.
 TIMING_FIELDS = {"solve_time", "lp_seconds", "seconds", "cpu_seconds", "wall_time", "cpu_time"}
 
@@ -84,5 +102,6 @@ def digest(nets):
 
 if __name__ == "__main__":
     names = sys.argv[1:] or list(CASES)
-    json.dump({n: digest(run_case(n)) for n in names}, sys.stdout, indent=1, sort_keys=True)
+    json.dump({"environment": environment(), "digests": {n: digest(run_case(n)) for n in names}}, sys.stdout,
+              indent=1, sort_keys=True)
     sys.stdout.write("\n")
