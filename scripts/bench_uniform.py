@@ -75,7 +75,7 @@ from granlp.check import check
 from granlp.diagnostics import summarize
 from granlp.samplers import _hitrun as H
 from granlp.diagnostics import ConvergenceWarning
-from granlp.samplers.uniform import DEFAULT_COMPENSATION, DEFAULT_OVERRELAX, DIRECTIONS, UniformSampler, halfspaces
+from granlp.samplers.uniform import DEFAULT_COMPENSATION, DIRECTIONS, UniformSampler, halfspaces
 
 __all__ = ["shear_matrix", "response_decay", "granlp_run", "hopsy_run", "report", "schedule_run", "engine_run",
            "probe_ms_per_sweep", "engines_table", "chord_probe", "collective_run", "collective_table", "main"]
@@ -236,7 +236,7 @@ def schedule_run(problem, count, seed, **options):
             "cpu_per_ess": cpu / d["min_ess_bulk"], "tuned": d.get("tuned")}
 
 
-def engine_run(problem, engine, chains, sweeps, per, burn_sweeps, seed, overrelax=DEFAULT_OVERRELAX):
+def engine_run(problem, engine, chains, sweeps, per, burn_sweeps, seed, overrelax=None):
     """The sampler's own chains with one engine and a fixed schedule; cost per effective sample.
 
     ``burn_sweeps`` sweeps discarded, then ``per`` states stored per chain, one every
@@ -269,13 +269,18 @@ def engine_run(problem, engine, chains, sweeps, per, burn_sweeps, seed, overrela
     bins = min(v["ess_bulk"] for k, v in q.items() if k.startswith("P("))
     cpu = d["cpu_seconds"]
     total_sweeps = chains * (burn_sweeps + per * every)
-    return {"engine": label if label == "table-charge" else s.engine_used, "overrelax": overrelax, "cpu_seconds": cpu, "ms_per_sweep": 1e3 * cpu / total_sweeps,
+    return {"engine": label if label == "table-charge" else s.engine_used, "overrelax": s.overrelax, "cpu_seconds": cpu, "ms_per_sweep": 1e3 * cpu / total_sweeps,
             "max_rhat": d["max_rhat"], "ess_charges": ch, "ess_bins": bins,
             "cpu_per_ess_charges": cpu / ch, "cpu_per_ess_bins": cpu / bins,
             "sweeps_per_ess": chains * per * every / min(ch, bins)}
 
 
-def probe_ms_per_sweep(problem, engine, seed, sweeps=2, overrelax=DEFAULT_OVERRELAX):
+def _refl(a):
+    """A reflection probability as printed (None: the sampler's default for its coordinates)."""
+    return "default" if a is None else f"{a:g}"
+
+
+def probe_ms_per_sweep(problem, engine, seed, sweeps=2, overrelax=None):
     """CPU milliseconds per sweep of one chain of ``engine`` over ``sweeps`` sweeps (compilation excluded)."""
     N = problem.n_beads
     s = UniformSampler(problem, chains=1, thin=N, burn_in=0, engine=engine, overrelax=overrelax)
@@ -286,7 +291,7 @@ def probe_ms_per_sweep(problem, engine, seed, sweeps=2, overrelax=DEFAULT_OVERRE
     return 1e3 * (time.process_time() - c0) / sweeps
 
 
-def engines_table(sizes, mu, chains, sweeps, per, burn_sweeps, seed, cone_budget, overrelax=(DEFAULT_OVERRELAX,),
+def engines_table(sizes, mu, chains, sweeps, per, burn_sweeps, seed, cone_budget, overrelax=(None,),
                   engines=("table", "cone")):
     """Print the engines' cost per effective sample on each size and the growth exponents with N.
 
@@ -321,20 +326,20 @@ def engines_table(sizes, mu, chains, sweeps, per, burn_sweeps, seed, cone_budget
             for a in overrelax:
                 r = engine_run(pr, engine, chains, sweeps, per, burn_sweeps, seed, overrelax=a)
                 out[(r["engine"], a)] = r
-                print(f"  {W:>4d}x{D:<4d} {r['engine']:>6s} {a:7.3g} {r['ms_per_sweep']:9.1f} "
+                print(f"  {W:>4d}x{D:<4d} {r['engine']:>6s} {r['overrelax']:7.3g} {r['ms_per_sweep']:9.1f} "
                       f"{r['cpu_per_ess_charges']:9.3g} {r['cpu_per_ess_bins']:10.3g} {r['ess_charges']:7.1f} "
                       f"{r['ess_bins']:8.1f} {r['sweeps_per_ess']:10.3g} {r['max_rhat']:6.3f} "
                       f"{r['cpu_seconds']:8.1f}", flush=True)
         for a in overrelax:
             if ("cone", a) in out and ("table", a) in out:
                 c, t = out[("cone", a)], out[("table", a)]
-                print(f"  {'':>9s} reflect {a:g}, ratio cone / table: {c['ms_per_sweep'] / t['ms_per_sweep']:.2f} "
+                print(f"  {'':>9s} reflect {_refl(a)}, ratio cone / table: {c['ms_per_sweep'] / t['ms_per_sweep']:.2f} "
                       f"per sweep, {c['cpu_per_ess_charges'] / t['cpu_per_ess_charges']:.2f} per effective sample "
                       "of the charges", flush=True)
         for a in overrelax:
             if ("table-charge", a) in out and ("table", a) in out:
                 c, t = out[("table-charge", a)], out[("table", a)]
-                print(f"  {'':>9s} reflect {a:g}, ratio charge shear / fitted coordinates (table engine): "
+                print(f"  {'':>9s} reflect {_refl(a)}, ratio charge shear / fitted coordinates (table engine): "
                       f"{c['ms_per_sweep'] / t['ms_per_sweep']:.2f} per sweep, CPU s per effective sample "
                       f"{c['cpu_per_ess_charges'] / t['cpu_per_ess_charges']:.2f} (charges), "
                       f"{c['cpu_per_ess_bins'] / t['cpu_per_ess_bins']:.2f} (P(f) bins)", flush=True)
@@ -343,7 +348,7 @@ def engines_table(sizes, mu, chains, sweeps, per, burn_sweeps, seed, cone_budget
             for a in overrelax[1:]:
                 r = out.get((engine, a))
                 if base is not None and r is not None:
-                    print(f"  {'':>9s} {engine}, reflect {a:g} / {overrelax[0]:g}: CPU s per ESS "
+                    print(f"  {'':>9s} {engine}, reflect {_refl(a)} / {_refl(overrelax[0])}: CPU s per ESS "
                           f"{r['cpu_per_ess_charges'] / base['cpu_per_ess_charges']:.2f} (charges), "
                           f"{r['cpu_per_ess_bins'] / base['cpu_per_ess_bins']:.2f} (P(f) bins)", flush=True)
         rows[(W, D)] = out
@@ -355,7 +360,7 @@ def engines_table(sizes, mu, chains, sweeps, per, burn_sweeps, seed, cone_budget
                 for k, label in (("ms_per_sweep", "ms per sweep"), ("cpu_per_ess_charges", "s per ESS (C)"),
                                  ("cpu_per_ess_bins", "s per ESS (P(f))"), ("sweeps_per_ess", "sweeps per ESS")):
                     slope = np.polyfit(n, np.log([p[1][k] for p in pts]), 1)[0]
-                    print(f"  growth with N at width {W}, {key[0]}, reflect {key[1]:g}: {label} ~ N^{slope:.2f}")
+                    print(f"  growth with N at width {W}, {key[0]}, reflect {_refl(key[1])}: {label} ~ N^{slope:.2f}")
     return rows
 
 
@@ -553,7 +558,7 @@ def main(argv=None):
                          "--sizes (default here 15x50 15x200 15x1000 50x100)")
     ap.add_argument("--cone-budget", type=float, default=3600.0,
                     help="with --engines: skip the cone engine where it would take more CPU seconds (default 3600)")
-    ap.add_argument("--overrelax", type=float, nargs="+", default=[DEFAULT_OVERRELAX],
+    ap.add_argument("--overrelax", type=float, nargs="+", default=[None],
                     help="with --engines or --schedules: reflection probabilities to compare in the same run "
                          "(default: the sampler's default)")
     ap.add_argument("--collective", action="store_true",
@@ -594,7 +599,7 @@ def main(argv=None):
             for a, (name, opts) in itertools.product(args.overrelax, (("fixed (1 sweep)", {"thin": pr.n_beads}),
                                                                       ("measured (default)", {}))):
                 r = schedule_run(pr, args.count, args.seed, chains=args.chains, overrelax=a, **opts)
-                print(f"  {W} x {D} reflect {a:g} {name:16s} CPU {r['cpu_seconds']:7.1f} s (wall {r['seconds']:.1f} s), "
+                print(f"  {W} x {D} reflect {_refl(a)} {name:16s} CPU {r['cpu_seconds']:7.1f} s (wall {r['seconds']:.1f} s), "
                       f"{r['cpu_per_ess']:.3g} CPU s per effective sample; {r['verdict']}"
                       + (f"; tuned {r['tuned']}" if r["tuned"] else ""), flush=True)
         return 0

@@ -52,6 +52,9 @@ CASES = {
                      {"chains": 2, "thin": 5, "burn_in": 20, "engine": "cone"}, 4, 18),
     "uniform-slab-table": (lambda: gl.slab(6, 10), 0.4, 0.0, "uniform", {"chains": 2, "thin": 60, "burn_in": 120},
                            4, 18),
+    # the fitted coordinates and the row moves (the table engine's defaults on deeper slabs)
+    "uniform-slab-fitted": (lambda: gl.slab(8, 20), 0.4, 0.0, "uniform",
+                            {"chains": 2, "thin": 320, "burn_in": 1600, "coordinates": "fitted"}, 4, 22),
     "uniform-disorder": (lambda: gl.slab(6, 10, disorder=5.0, disorder_seed=3), 0.4, 0.0, "uniform",
                          {"chains": 2, "thin": 5, "burn_in": 20}, 4, 19),
     "uniform-heap": (lambda: gl.heap(13), 0.4, 0.0, "uniform", {"chains": 2, "thin": 5, "burn_in": 20}, 4, 20),

@@ -38,11 +38,11 @@ def _chain(pr, tail=None, sweeps=3, seed=2):
     s = UniformSampler(pr, chains=1, engine="table")
     st = s.start_chain(np.random.SeedSequence(1))
     s.advance(st, 0, 0)  # builds the tables
-    (G, t, gb), blocks = s._tables
+    (G, t, gb, rtab), blocks = s._tables
     mask, ul, ur, cyclic, lid, w, coef = s._static
     u = st["u"].copy()
     out = np.zeros((sweeps,) + mask.shape)
-    H.table_chain((mask, ul, ur, True, lid, w), coef, (G, t if tail is None else tail, gb), blocks,
+    H.table_chain((mask, ul, ur, True, lid, w), coef, (G, t if tail is None else tail, gb, rtab), blocks,
                   (s.shear(), 0.0), np.random.default_rng(seed), u, (0, sweeps, 1), out)
     return out, s
 
@@ -52,7 +52,7 @@ def test_certificate_skips_only_rows_that_cannot_bound_the_chord():
     # cone is brought up to date and bounded law by law, and the chain is the same
     pr = Problem.create(slab(15, 60), 0.4)
     fast, s = _chain(pr)
-    (G, tail, _), _ = s._tables
+    (G, tail, _, _), _ = s._tables
     slow, _ = _chain(pr, tail=np.full_like(tail, np.inf))
     assert np.array_equal(fast, slow)
     assert not np.array_equal(fast[0], fast[-1])

@@ -58,7 +58,7 @@ from ..equations import N_VCOEF, vertex_split
 
 __all__ = ["forward", "min_slack", "hitrun_step", "coordinate_step", "run_chain", "chain_kernel", "frictionless_kernel",
            "bead_coefficients", "N_COEF", "HITRUN", "COORDINATE", "MIXED", "forward_sheared", "sheared_of_p",
-           "response_tables", "law_slacks", "suffix_min", "table_sweep", "table_chain", "N_LAW", "CERT_MARGIN",
+           "response_tables", "row_tables", "row_moves", "law_slacks", "suffix_min", "table_sweep", "table_chain", "N_LAW", "CERT_MARGIN",
            "chord_point", "NO_KERNEL"]
 
 #: Direction kinds of :func:`run_chain`.
@@ -627,6 +627,128 @@ def response_tables(mask, ul, ur, coef, shear):
     return G, np.ascontiguousarray(tail), np.ascontiguousarray(np.concatenate([bead, bead], axis=1))
 
 
+def row_tables(mask, ul, ur, coef, shear, enabled=True):
+    """The response of the contact laws to a unit move of a whole row's sheared coordinates.
+
+    The row move adds the same ``t`` to the ``u`` of every bead of one row (the
+    direction ``m = 0`` of :mod:`granlp.samplers._collective`).  On a regular cyclic
+    slab every bead of a row below responds alike, so one row of six law changes per
+    depth offset describes it.
+
+    Parameters
+    ----------
+    mask, ul, ur : arrays (depth, width)
+        The lattice (every bead present, cyclic).
+    coef : float array (4,)
+        The 60 degree slopes (the compact :func:`bead_coefficients`).
+    shear : tuple (float, float array (4, k, k))
+        Shear of the coordinates (:func:`forward_sheared`).
+    enabled : bool
+        False: empty tables (no row moves).
+
+    Returns
+    -------
+    R : float array (depth, N_LAW)
+        ``R[dz, k]``: the change of law row ``k`` of every bead ``dz`` rows below the
+        moved row, per unit ``t``, in bead weights (shape ``(0, N_LAW)`` when not
+        ``enabled``).
+    tail : float array (depth,)
+        ``tail[dz] = max |R[dz']|`` over ``dz' >= dz``.
+    """
+    D, W = mask.shape
+    if not enabled:
+        return np.zeros((0, N_LAW)), np.zeros(0)
+    u = np.zeros((D, W))
+    u[0, :] = 1.0
+    f = tuple(np.zeros((D, W)) for _ in range(5))
+    forward_sheared(mask, ul, ur, np.zeros(W), 0.0, coef, shear, u, 0, f)
+    _, d1, d2, e1, e2 = f
+    a1, b1, a2, b2 = (float(x) for x in coef[:4])
+    law = np.stack([e1 - a1 * d1, b1 * d1 - e1, e2 - a2 * d2, b2 * d2 - e2, d1, d2], axis=-1)  # (D, W, 6)
+    R = np.ascontiguousarray(law.mean(axis=1))
+    tail = np.maximum.accumulate(np.abs(law).reshape(D, -1).max(axis=1)[::-1])[::-1]
+    return R, np.ascontiguousarray(tail)
+
+
+@numba.njit(cache=True)
+def row_moves(rtab, a, b, S, mins, u, overrelax, rng, rt):
+    """Exact moves of whole rows ``a .. b - 1`` (:func:`row_tables`), one per row, top to bottom; returns the stuck ones.
+
+    Each move adds ``t`` to the ``u`` of every bead of its row, ``t`` drawn on the
+    exact chord of that line (:func:`chord_point`): a Gibbs step along a direction
+    that does not depend on the state, so the uniform law stays invariant.  All beads
+    of a row below respond alike (``R[dz]``), so the tightest of a row's laws of one
+    kind is the one with the smallest value: the chord costs ``N_LAW`` comparisons per
+    row walked.  The walk stops, as :func:`table_sweep`'s, at the first row ``z``
+    whose suffix minimum ``smin[z]``, less what this call's earlier moves can have
+    taken off, is at least ``T tail[z - r]``.  On exit the law values ``S`` and
+    ``mins = (mbead, mrow, smin)`` of the rows ``a`` and below include the moves
+    (the forces themselves are recomputed from ``u`` by the caller).  ``rt``
+    (length ``>= b - a``) receives the steps.
+    """
+    R, tail = rtab
+    mbead, mrow, smin = mins
+    D, W = u.shape
+    c1 = 1.0 + CERT_MARGIN
+    stuck = 0
+    tsum = 0.0
+    lawmin = np.empty((D, N_LAW))  # smallest value of each law kind in a row, rows a .. hi - 1
+    hi = a
+    for r in range(a, b):
+        tmin = -math.inf
+        tmax = math.inf
+        T = math.inf
+        for z in range(r, D):
+            dz = z - r
+            if smin[z] - tsum * tail[dz] * c1 >= T * tail[dz] * c1:
+                break
+            if mrow[z] - tsum * tail[dz] * c1 >= T * tail[dz] * c1:
+                continue
+            for zz in range(hi, z + 1):
+                for k in range(N_LAW):
+                    m = math.inf
+                    for i in range(W):
+                        m = min(m, S[zz, N_LAW * i + k])
+                    lawmin[zz, k] = m
+            hi = max(hi, z + 1)
+            for k in range(N_LAW):
+                g1 = R[dz, k]
+                if g1 == 0.0:
+                    continue
+                g0 = lawmin[z, k]
+                for j in range(a, r):
+                    g0 += rt[j - a] * R[z - j, k]
+                if g0 < abs(g1) * T:
+                    tmin, tmax = _bound(g0, g1, tmin, tmax)
+                    T = tmax if tmax > -tmin else -tmin
+        rt[r - a] = 0.0
+        if not (tmax > tmin and math.isfinite(tmax - tmin)):
+            stuck += 1
+            continue
+        t = chord_point(tmin, tmax, overrelax, rng)
+        rt[r - a] = t
+        tsum += abs(t)
+        for i in range(W):
+            u[r, i] += t
+    for z in range(a, D):
+        acc = np.zeros(N_LAW)
+        for j in range(a, min(b, z + 1)):
+            for k in range(N_LAW):
+                acc[k] += rt[j - a] * R[z - j, k]
+        m = math.inf
+        for i in range(W):
+            mb = math.inf
+            for k in range(N_LAW):
+                x = S[z, N_LAW * i + k] + acc[k]
+                S[z, N_LAW * i + k] = x
+                mb = min(mb, x)
+            mbead[z, i] = mb
+            m = min(m, mb)
+        mrow[z] = m
+    suffix_min(mrow, a, smin)
+    return stuck
+
+
 @numba.njit(cache=True)
 def sheared_of_p(mask, ul, ur, lid, w, coef, shear, p, u):
     """The sheared coordinates ``u = p - s`` (:func:`forward_sheared`) of the network with free parameters ``p``.
@@ -735,15 +857,18 @@ def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
     their suffix minima (:func:`suffix_min`).
     """
     mask, ul, ur, cyclic, lid, w = grid
-    G, tail, gbead = tables
+    G, tail, gbead, rtab = tables
     rows, first, bz, bi = blocks
     S, mbead, mrow, tbead, trow, abead, lz, li, lt, smin = work
     shear, overrelax = move
     D, W = mask.shape
     c1 = 1.0 + CERT_MARGIN
     stuck = 0
+    rt = np.zeros(D)
     for blk in range(rows.shape[0] - 1):
         a = rows[blk]
+        if rtab[0].shape[0] > 0:
+            stuck += row_moves(rtab, a, rows[blk + 1], S, (mbead, mrow, smin), u, overrelax, rng, rt)
         nlog = 0
         tsum = 0.0
         for z in range(a, D):

@@ -173,6 +173,24 @@ and ``burn_in`` are rounded up to whole sweeps), its chain state keeps ``u``
 or unloaded beads use the cone engine (their response is state-independent but not
 translation-invariant); ``engine="table"`` there is refused.
 
+Row moves (``row_moves``)
+-------------------------
+The coordinate moves leave one slow mode: the mean of ``p`` over a row, which sets the
+row's horizontal stress (and so ``K``) and changes no charge. With the fitted
+coordinates the bottom half's stress ratio relaxed over 30-70 sweeps where the
+charges took 5-10 (docs/uniform.md, "Row moves"). So with ``row_moves="on"`` (the
+default with the fitted coordinates, ``"auto"``) each block of rows of the table
+engine starts with one move per row of the whole row: the same ``t`` added to the
+``u`` of all its beads, drawn uniformly on the exact chord of that line
+(:func:`granlp.samplers._hitrun.row_moves`). The direction does not depend on the
+state, so each is an exact Gibbs step and the uniform law stays invariant. On a
+regular cyclic slab every bead of a row below responds alike
+(:func:`granlp.samplers._hitrun.row_tables`), so only the smallest value of each law
+kind of a row can end the chord: a row costs six comparisons, and the walk stops
+where the far rows cannot bound it, as for the coordinate moves. The law values are
+then brought up to date row by row, exactly. ``row_moves="off"`` gives the chains
+without them, bit for bit.
+
 Each step is exact: the line is pushed through the homogeneous layer recursion
 (:mod:`granlp.samplers._hitrun`), and the forces are recomputed from ``p`` every
 ``refresh`` steps so rounding never accumulates.  Every stored network is verified
@@ -239,7 +257,9 @@ from the stored networks arranged as ``(chains, networks per chain)``, the
 rank-normalised split R-hat, bulk and mean ESS and the Monte Carlo error
 (:mod:`granlp.diagnostics`) of the charge ``C`` at chosen beads and of the
 fraction of beads of the bottom half whose ``f = C / <C(z)>`` falls in each bin of
-``f_bins`` (the P(f) histogram), with wall time, steps per second and the smallest
+``f_bins`` (the P(f) histogram), and of the stress ratio of the bottom half,
+``K(bottom half) = sum sxx / sum szz`` over its beads (eq. 15; the horizontal stress,
+the slowest quantity of chains without row moves), with wall time, steps per second and the smallest
 ESS per second (seconds of CPU time of the chains, compilation excluded; wall
 time is recorded too) and the sweeps (``n_beads`` steps) of stored chain per
 effective sample.  A :class:`ConvergenceWarning` is issued when the largest R-hat
@@ -261,8 +281,8 @@ from ._shear import FIT_MIN_ROWS, circulant, decays, fit_kernel
 from .base import ChainSampler
 
 __all__ = ["UniformSampler", "ConvergenceWarning", "frictionless_p", "halfspaces", "free_parameters",
-           "DIRECTIONS", "STARTS", "ENGINES", "COORDINATES", "DEFAULT_F_BINS", "DEFAULT_COMPENSATION", "TABLE_BLOCK_ROWS",
-           "DEFAULT_OVERRELAX"]
+           "DIRECTIONS", "STARTS", "ENGINES", "COORDINATES", "ROW_MOVES", "DEFAULT_F_BINS", "DEFAULT_COMPENSATION", "TABLE_BLOCK_ROWS",
+           "DEFAULT_OVERRELAX", "FITTED_OVERRELAX"]
 
 #: Starting-point strategies (module docstring, "Start").
 STARTS = ("auto", "builder", "centre", "lp")
@@ -272,6 +292,8 @@ DIRECTIONS = {"hitrun": H.HITRUN, "coordinate": H.COORDINATE, "mixed": H.MIXED}
 ENGINES = ("auto", "table", "cone")
 #: Coordinates of the coordinate moves (module docstring, "Fitted coordinates").
 COORDINATES = ("auto", "fitted", "charge")
+#: Values of ``row_moves`` (module docstring, "Row moves").
+ROW_MOVES = ("auto", "on", "off")
 #: Rows per block of the tabulated engine (:func:`granlp.samplers._hitrun.table_sweep`), by coordinates:
 #: the fitted response decays within tens of rows, so the network is recomputed every 16 rows (measured
 #: at 15 x 1000: 820, 266, 245 and 299 ms per sweep for 1, 8, 16 and 32 rows); the charge shear's
@@ -279,8 +301,12 @@ COORDINATES = ("auto", "fitted", "charge")
 TABLE_BLOCK_ROWS = {"fitted": 16, "charge": 1}
 #: Default compensation ``lambda`` of the sheared coordinates ``u`` (``dp = du + lambda dC``).
 DEFAULT_COMPENSATION = 0.5 / TAN
-#: Default probability that a move reflects the point about its chord's midpoint (module docstring, "Moves").
+#: Default probability that a move reflects the point about its chord's midpoint (module docstring, "Moves"),
+#: with the charge shear.
 DEFAULT_OVERRELAX = 0.0
+#: The same with the fitted coordinates, where reflection cuts the autocorrelation of the charges at mid
+#: depth by 1.4-1.7x (docs/uniform.md, "Row moves").
+FITTED_OVERRELAX = 0.6
 #: Bin edges of ``f`` whose occupation fractions are diagnosed (P(f) histogram).
 DEFAULT_F_BINS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, math.inf)
 
@@ -436,11 +462,16 @@ class UniformSampler(ChainSampler):
         sweeps), ``"cone"`` (the whole downstream cone at every move), ``"auto"``
         (default: ``"table"`` wherever it applies).  The engine in use is
         ``engine_used``.
-    overrelax : float
+    overrelax : float or None
         Probability in ``[0, 1)`` that a move puts the point at the reflection of the
         current one about the chord's midpoint instead of a uniform point of the
-        chord (module docstring, "Moves"; default :data:`DEFAULT_OVERRELAX`).  Every
-        move kind and engine.
+        chord (module docstring, "Moves"; default None: :data:`FITTED_OVERRELAX` with
+        the fitted coordinates, :data:`DEFAULT_OVERRELAX` otherwise; the value in use
+        is :attr:`overrelax`).  Every move kind and engine.
+    row_moves : {"auto", "on", "off"}
+        Whole-row moves before each block of coordinate moves (module docstring,
+        "Row moves"; table engine only): ``"auto"`` (default) with the fitted
+        coordinates; whether they run is :meth:`row_moves_used`.
     coordinates : {"auto", "fitted", "charge"}
         Coordinates of the coordinate moves (module docstring, "Fitted coordinates"):
         ``"fitted"`` (the shift of ``p`` fitted to what the row above passes down;
@@ -454,16 +485,19 @@ class UniformSampler(ChainSampler):
 
     def __init__(self, problem, chains=4, thin=None, burn_in=None, direction="coordinate", scaling="layer",
                  start="auto", refresh=None, beads=None, f_bins=None, rhat_warn=1.01,
-                 compensation=DEFAULT_COMPENSATION, engine="auto", overrelax=DEFAULT_OVERRELAX, coordinates="auto"):
+                 compensation=DEFAULT_COMPENSATION, engine="auto", overrelax=None, coordinates="auto",
+                 row_moves="auto"):
         super().__init__(problem)
         self.compensation = float(compensation)
-        self.overrelax = float(overrelax)
+        self._overrelax = None if overrelax is None else float(overrelax)
         if direction not in DIRECTIONS:
             raise InvalidParameterError(f"direction must be one of {tuple(DIRECTIONS)}, got {direction!r}")
         if engine not in ENGINES:
             raise InvalidParameterError(f"engine must be one of {ENGINES}, got {engine!r}")
         if coordinates not in COORDINATES:
             raise InvalidParameterError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")
+        if row_moves not in ROW_MOVES:
+            raise InvalidParameterError(f"row_moves must be one of {ROW_MOVES}, got {row_moves!r}")
         if scaling not in ("layer", "none"):
             raise InvalidParameterError(f"scaling must be 'layer' or 'none', got {scaling!r}")
         if start not in STARTS:
@@ -517,6 +551,11 @@ class UniformSampler(ChainSampler):
             raise InvalidParameterError("coordinates='fitted' needs the table engine (coordinate moves on a regular "
                                         "cyclic slab without holes whose every bead carries force); use "
                                         "coordinates='charge' or 'auto'")
+        if row_moves == "on" and self.engine_used != "table":
+            raise InvalidParameterError("row_moves='on' needs the table engine (coordinate moves on a regular "
+                                        "cyclic slab without holes whose every bead carries force); use "
+                                        "row_moves='off' or 'auto'")
+        self.row_moves = row_moves
         self.coordinates = coordinates
         #: The coordinates in use: "fitted" or "charge" (``coordinates="auto"``: "fitted" with the table
         #: engine on slabs of at least 16 rows where the fitted response decays; set when the chains
@@ -559,8 +598,8 @@ class UniformSampler(ChainSampler):
         """
         thin, burn = (None, self._requested["burn_in"]) if self.adaptive else (self.thin, self.burn_in)
         return {"chains": self.chains, "thin": thin, "burn_in": burn, "direction": self.direction,
-                "compensation": self.compensation, "engine": self.engine, "overrelax": self.overrelax,
-                "coordinates": self.coordinates,
+                "compensation": self.compensation, "engine": self.engine, "overrelax": self._overrelax,
+                "coordinates": self.coordinates, "row_moves": self.row_moves,
                 "scaling": self.scaling, "start": self.start, "refresh": self.refresh,
                 "beads": self.beads, "f_bins": list(self.f_bins)}
 
@@ -585,8 +624,12 @@ class UniformSampler(ChainSampler):
         Option("coordinates", str, "auto", "coordinates of the coordinate moves: the shear fitted to what the row "
                "above passes down (fitted; table engine), the charge shear lambda dC (charge), or fitted wherever "
                "it applies (auto: table engine, at least 16 rows)", choices=COORDINATES),
-        Option("overrelax", float, DEFAULT_OVERRELAX, "probability that a move reflects the point about the "
+        Option("row_moves", str, "auto", "whole-row moves before each block of coordinate moves, which mix the "
+               "horizontal stress of the rows (on; table engine), none (off), or on with the fitted coordinates "
+               "(auto)", choices=ROW_MOVES),
+        Option("overrelax", float, None, "probability that a move reflects the point about the "
                "midpoint of its chord instead of drawing it uniformly on the chord (overrelaxation)", low=0.0,
+               none=f"{FITTED_OVERRELAX:g} with the fitted coordinates, {DEFAULT_OVERRELAX:g} otherwise",
                high=1.0, high_open=True),
         Option("refresh", int, None, "steps between recomputations of the forces from p", unit="steps", low=1,
                none="10 x the number of beads", cli=False),
@@ -919,7 +962,8 @@ class UniformSampler(ChainSampler):
             bz, bi = (np.ascontiguousarray(a, dtype=np.int64) for a in np.nonzero(self._free))
             rows = np.r_[np.arange(0, D, TABLE_BLOCK_ROWS[self.coordinates_used]), D].astype(np.int64)
             first = np.searchsorted(bz, np.arange(D + 1)).astype(np.int64)
-            self._tables = (H.response_tables(mask, ul, ur, coef, shear), (rows, first, bz, bi))
+            rtab = H.row_tables(mask, ul, ur, coef, shear, self.row_moves_used())
+            self._tables = (H.response_tables(mask, ul, ur, coef, shear) + (rtab,), (rows, first, bz, bi))
         tables, blocks = self._tables
         u = state.get("u")
         if u is None:
@@ -934,6 +978,38 @@ class UniformSampler(ChainSampler):
         state["x"] = p
         _account(state, (nb_sweeps + int(n_keep) * thin) * N, stuck, t0, c0)
         return out
+
+    @property
+    def overrelax(self):
+        """The probability of a reflected move in use (``overrelax``, or its default for the coordinates).
+
+        Returns
+        -------
+        float
+            The given ``overrelax``; if None, :data:`FITTED_OVERRELAX` with the fitted
+            coordinates and :data:`DEFAULT_OVERRELAX` otherwise.
+        """
+        if self._overrelax is not None:
+            return self._overrelax
+        if self.engine_used == "table":
+            self.shear()
+        return FITTED_OVERRELAX if self.coordinates_used == "fitted" else DEFAULT_OVERRELAX
+
+    def row_moves_used(self):
+        """Whether the table engine's sweeps move whole rows too (``row_moves``; module docstring, "Row moves").
+
+        Returns
+        -------
+        bool
+            ``"on"``: True; ``"off"``: False; ``"auto"``: True with the fitted
+            coordinates.  Known once :meth:`shear` has chosen the coordinates.
+        """
+        if self.engine_used != "table":
+            return False
+        if self.row_moves == "auto":
+            self.shear()
+            return self.coordinates_used == "fitted"
+        return self.row_moves == "on"
 
     def shear(self):
         """The shear of the table engine's coordinates, ``(lam, kernel)`` (:func:`granlp.samplers._hitrun.forward_sheared`).
@@ -1004,8 +1080,10 @@ class UniformSampler(ChainSampler):
         Returns
         -------
         dict of str -> numpy.ndarray, shape (len(nets),)
-            ``C[z,i]`` at the diagnosed beads, and ``P(f in [a,b))``: the fraction of
-            the bottom half's beads whose ``f`` is in each bin of ``f_bins``.
+            ``C[z,i]`` at the diagnosed beads, ``P(f in [a,b))``: the fraction of
+            the bottom half's beads whose ``f`` is in each bin of ``f_bins``, and
+            ``K(bottom half)``: ``sum sxx / sum szz`` over the bottom half's beads
+            (eq. 15; left out where the bottom half carries no load).
         """
         out = {}
         C = nets.charge
@@ -1017,6 +1095,10 @@ class UniformSampler(ChainSampler):
         n = ok.sum()
         for a, b in zip(self.f_bins, self.f_bins[1:]):
             out[f"P(f in [{a:g},{b:g}))"] = (((f >= a) & (f < b)) & ok).sum(axis=(1, 2)) / n
+        sxx, szz, _ = nets.stress("eq15")
+        den = (szz[:, D // 2:] * ok).sum(axis=(1, 2))
+        if np.all(den > 0):
+            out["K(bottom half)"] = (sxx[:, D // 2:] * ok).sum(axis=(1, 2)) / den
         return out
 
     def diagnose(self, traces, cost, starts=None):
@@ -1044,7 +1126,7 @@ class UniformSampler(ChainSampler):
         cpu = cost.get("cpu_seconds", 0.0)
         steps = cost.get("steps", 0)
         d = {"chains": chains, "per_chain": per, "engine": self.engine_used, "coordinates": self.coordinates_used,
-             "steps": steps,
+             "row_moves": self.row_moves_used(), "overrelax": self.overrelax, "steps": steps,
              "seconds": cost.get("seconds", 0.0),
              "cpu_seconds": cpu, "steps_per_second": steps / cpu if cpu > 0 else math.inf,
              "stuck_steps": cost.get("stuck_steps", 0)}
