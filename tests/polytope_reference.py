@@ -1,13 +1,33 @@
 """Exact uniform draws in the polytope of a tiny piling, for the samplers' tests.
 
 Rejection from the polytope's bounding box in ``p`` (each bound by an LP): exact,
-and cheap only for a few beads.
+and cheap only for a few beads.  Also the statistic that compares a sampler's draws
+with them (:func:`agree`) and a run without convergence warnings (:func:`run_quiet`).
 """
 
-import numpy as np
-from scipy import optimize
+import warnings
 
-from granlp.samplers.uniform import halfspaces
+import numpy as np
+from scipy import optimize, stats
+
+from granlp.samplers.uniform import ConvergenceWarning, halfspaces
+
+#: Level of the two-sample test of :func:`agree`.
+ALPHA = 1e-3
+
+
+def agree(a, b, alpha=ALPHA):
+    """Two-sample chi-square on 8 quantile bins of ``b``: True when the p-value exceeds ``alpha``."""
+    edges = np.quantile(b, np.linspace(0, 1, 9))
+    edges[0], edges[-1] = -np.inf, np.inf
+    return stats.chi2_contingency(np.stack([np.histogram(a, edges)[0], np.histogram(b, edges)[0]]))[1] > alpha
+
+
+def run_quiet(sampler, count, seed):
+    """``sampler.run(count, seed=seed)`` without its convergence warning (short test chains)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        return sampler.run(count, seed=seed)
 
 
 def bounding_box(problem):

@@ -17,7 +17,6 @@ import warnings
 
 import numpy as np
 import pytest
-from scipy import stats
 
 from granlp import Problem, slab
 from granlp.errors import InvalidParameterError, NetworkViolationError
@@ -26,9 +25,7 @@ from granlp.samplers import _hitrun as H
 from granlp.samplers.uniform import ConvergenceWarning, UniformSampler, free_parameters
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from polytope_reference import rejection_samples  # noqa: E402
-
-ALPHA = 1e-3
+from polytope_reference import agree as _agree, rejection_samples  # noqa: E402
 
 
 @functools.lru_cache(maxsize=None)
@@ -119,13 +116,6 @@ def _wrong_chain(pr, spec, n, thin, seed):
         if k >= 20 * thin and (k + 1) % thin == 0:
             out.append(f[0][grid[0]].copy())
     return np.array(out)
-
-
-def _agree(a, b):
-    edges = np.quantile(b, np.linspace(0, 1, 9))
-    edges[0], edges[-1] = -np.inf, np.inf
-    table = np.stack([np.histogram(a, edges)[0], np.histogram(b, edges)[0]])
-    return stats.chi2_contingency(table)[1] > ALPHA
 
 
 @pytest.mark.parametrize("shape,mu,spec", [((3, 3), 0.4, (1, 1, 1)), ((3, 3), 0.3, (0, 1, 0)),

@@ -13,35 +13,18 @@
 
 import pathlib
 import sys
-import warnings
 
 import numpy as np
 import pytest
-from scipy import stats
 
 from granlp import Problem, check, slab
 from granlp.errors import InvalidParameterError, NetworkViolationError
 from granlp.samplers import _hitrun as H
 from granlp.samplers import _shear
-from granlp.samplers.uniform import ConvergenceWarning, UniformSampler, free_parameters
+from granlp.samplers.uniform import UniformSampler, free_parameters
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from polytope_reference import rejection_samples  # noqa: E402
-
-ALPHA = 1e-3
-
-
-def _agree(a, b):
-    """Two-sample chi-square on 8 quantile bins of ``b``: the p-value exceeds ``ALPHA``."""
-    edges = np.quantile(b, np.linspace(0, 1, 9))
-    edges[0], edges[-1] = -np.inf, np.inf
-    return stats.chi2_contingency(np.stack([np.histogram(a, edges)[0], np.histogram(b, edges)[0]]))[1] > ALPHA
-
-
-def _run(s, count, seed):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ConvergenceWarning)
-        return s.run(count, seed=seed)
+from polytope_reference import agree as _agree, rejection_samples, run_quiet as _run  # noqa: E402
 
 
 def _lattice(pr):

@@ -12,40 +12,31 @@
 
 import pathlib
 import sys
-import warnings
 
 import numpy as np
 import pytest
-from scipy import stats
 
 from granlp import Problem, check, slab
 from granlp.errors import InvalidParameterError, NetworkViolationError
 from granlp.samplers import _hitrun as H
-from granlp.samplers.uniform import ConvergenceWarning, UniformSampler, free_parameters
+from granlp.samplers.uniform import UniformSampler, free_parameters
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from polytope_reference import rejection_samples  # noqa: E402
-
-ALPHA = 1e-3
+from polytope_reference import agree, rejection_samples, run_quiet  # noqa: E402
 
 
-def _agree(a, b):
-    """Two-sample chi-square on 8 quantile bins of ``b``: the p-value exceeds ``ALPHA``."""
-    edges = np.quantile(b, np.linspace(0, 1, 9))
-    edges[0], edges[-1] = -np.inf, np.inf
-    return stats.chi2_contingency(np.stack([np.histogram(a, edges)[0], np.histogram(b, edges)[0]]))[1] > ALPHA
-
-
-def _run(s, count, seed):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ConvergenceWarning)
-        return s.run(count, seed=seed)
-
-
-def _lattice(pr):
+def _state(pr, s, seed):
+    """The lattice arrays of ``pr``, the shear of ``s``, a start state ``u`` of ``s`` and its network."""
     g = pr.geometry
-    return (np.ascontiguousarray(g.mask), np.ascontiguousarray(g.upper_left), np.ascontiguousarray(g.upper_right),
+    grid = (np.ascontiguousarray(g.mask), np.ascontiguousarray(g.upper_left), np.ascontiguousarray(g.upper_right),
             np.ascontiguousarray(g.lid, dtype=float), float(g.weight), H.bead_coefficients(pr, compact=True))
+    mask, ul, ur, lid, w, coef = grid
+    shear = s.shear()
+    u = np.zeros(mask.shape)
+    H.sheared_of_p(mask, ul, ur, lid, w, coef, shear, s.start_point(np.random.default_rng(seed))[0], u)
+    f = tuple(np.zeros(mask.shape) for _ in range(5))
+    H.forward_sheared(mask, ul, ur, lid, w, coef, shear, u, 0, f)
+    return grid, shear, u, f
 
 
 def _laws(coef, f):
@@ -59,13 +50,8 @@ def _laws(coef, f):
 def test_row_tables_are_the_recursion(coordinates):
     pr = Problem.create(slab(9, 30), 0.4)
     s = UniformSampler(pr, coordinates=coordinates, row_moves="on")
-    shear = s.shear()
-    mask, ul, ur, lid, w, coef = _lattice(pr)
+    (mask, ul, ur, lid, w, coef), shear, u, f = _state(pr, s, 3)
     R, tail = H.row_tables(mask, ul, ur, coef, shear)
-    u = np.zeros(mask.shape)
-    H.sheared_of_p(mask, ul, ur, lid, w, coef, shear, s.start_point(np.random.default_rng(3))[0], u)
-    f = tuple(np.zeros(mask.shape) for _ in range(5))
-    H.forward_sheared(mask, ul, ur, lid, w, coef, shear, u, 0, f)
     S0 = _laws(coef, f)[0].reshape(30, 9, H.N_LAW)
     for r in (0, 7, 22):
         v = u.copy()
@@ -86,13 +72,8 @@ def test_row_tables_are_the_recursion(coordinates):
 def test_a_batch_of_row_moves_keeps_the_law_values_exact():
     pr = Problem.create(slab(7, 40), 0.4)
     s = UniformSampler(pr, coordinates="fitted", row_moves="on")
-    shear = s.shear()
-    mask, ul, ur, lid, w, coef = _lattice(pr)
+    (mask, ul, ur, lid, w, coef), shear, u, f = _state(pr, s, 4)
     R, tail = H.row_tables(mask, ul, ur, coef, shear)
-    u = np.zeros(mask.shape)
-    H.sheared_of_p(mask, ul, ur, lid, w, coef, shear, s.start_point(np.random.default_rng(4))[0], u)
-    f = tuple(np.zeros(mask.shape) for _ in range(5))
-    H.forward_sheared(mask, ul, ur, lid, w, coef, shear, u, 0, f)
     S, mb, mr = _laws(coef, f)
     smin = np.zeros(40)
     H.suffix_min(mr, 0, smin)
@@ -117,14 +98,14 @@ def test_chains_with_row_moves_match_rejection_sampling(shape, mu, coordinates):
     pr = Problem.create(slab(*shape, lid=1.0), mu)
     s = UniformSampler(pr, chains=4, thin=3 * pr.n_beads, burn_in=50 * pr.n_beads, coordinates=coordinates,
                        row_moves="on")
-    nets = _run(s, 4000, seed=5)  # every network through the shared checker
+    nets = run_quiet(s, 4000, seed=5)  # every network through the shared checker
     assert s.row_moves_used() and s.diagnostics["row_moves"] and check(nets).ok
     p = free_parameters(nets)[:, pr.geometry.mask]
     ref = rejection_samples(pr, 4000, seed=6)
     charge_ref = np.stack([sum(s.forces(x.reshape(pr.geometry.mask.shape))[:2])[-1] for x in ref[:1000]])
     samples = [(p[:, k], ref[:, k]) for k in range(p.shape[1])]
     samples += [(nets.charge[:, -1, i], charge_ref[:, i]) for i in range(shape[0])]
-    assert all(_agree(a, b) for a, b in samples)
+    assert all(agree(a, b) for a, b in samples)
 
 
 def test_row_tables_that_lengthen_the_chord_are_caught(monkeypatch):
@@ -134,7 +115,7 @@ def test_row_tables_that_lengthen_the_chord_are_caught(monkeypatch):
     real = H.row_tables
     monkeypatch.setattr(H, "row_tables", lambda *a, **k: tuple(0.5 * x for x in real(*a, **k)))
     with pytest.raises(NetworkViolationError):
-        _run(s, 4000, seed=5)
+        run_quiet(s, 4000, seed=5)
 
 
 def test_auto_moves_rows_with_the_fitted_coordinates_and_bad_settings_are_refused():

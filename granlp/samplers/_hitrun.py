@@ -580,6 +580,20 @@ N_LAW = 6
 CERT_MARGIN = 1e-9
 
 
+def _law_response(mask, ul, ur, coef, shear, du):
+    """The change of every contact law, shape (depth, width, N_LAW), under the move ``du`` of the sheared coordinates.
+
+    The layer recursion without load (``w = 0``, no lid) of :func:`forward_sheared`;
+    the laws in the order of :func:`law_slacks`.
+    """
+    D, W = mask.shape
+    f = tuple(np.zeros((D, W)) for _ in range(5))
+    forward_sheared(mask, ul, ur, np.zeros(W), 0.0, coef, shear, du, 0, f)
+    _, d1, d2, e1, e2 = f
+    a1, b1, a2, b2 = (float(x) for x in coef[:4])
+    return np.stack([e1 - a1 * d1, b1 * d1 - e1, e2 - a2 * d2, b2 * d2 - e2, d1, d2], axis=-1)
+
+
 def response_tables(mask, ul, ur, coef, shear):
     """The response of the contact laws to a unit move of one bead's sheared coordinate.
 
@@ -616,11 +630,7 @@ def response_tables(mask, ul, ur, coef, shear):
     D, W = mask.shape
     u = np.zeros((D, W))
     u[0, 0] = 1.0
-    f = tuple(np.zeros((D, W)) for _ in range(5))
-    forward_sheared(mask, ul, ur, np.zeros(W), 0.0, coef, shear, u, 0, f)
-    _, d1, d2, e1, e2 = f
-    a1, b1, a2, b2 = (float(x) for x in coef[:4])
-    law = np.stack([e1 - a1 * d1, b1 * d1 - e1, e2 - a2 * d2, b2 * d2 - e2, d1, d2], axis=-1)  # (D, W, 6)
+    law = _law_response(mask, ul, ur, coef, shear, u)
     G = np.ascontiguousarray(np.concatenate([law, law], axis=1).reshape(D, 2 * W * N_LAW))
     tail = np.maximum.accumulate(np.abs(law).reshape(D, -1).max(axis=1)[::-1])[::-1]
     bead = np.abs(law).max(axis=2)
@@ -660,11 +670,7 @@ def row_tables(mask, ul, ur, coef, shear, enabled=True):
         return np.zeros((0, N_LAW)), np.zeros(0)
     u = np.zeros((D, W))
     u[0, :] = 1.0
-    f = tuple(np.zeros((D, W)) for _ in range(5))
-    forward_sheared(mask, ul, ur, np.zeros(W), 0.0, coef, shear, u, 0, f)
-    _, d1, d2, e1, e2 = f
-    a1, b1, a2, b2 = (float(x) for x in coef[:4])
-    law = np.stack([e1 - a1 * d1, b1 * d1 - e1, e2 - a2 * d2, b2 * d2 - e2, d1, d2], axis=-1)  # (D, W, 6)
+    law = _law_response(mask, ul, ur, coef, shear, u)
     R = np.ascontiguousarray(law.mean(axis=1))
     tail = np.maximum.accumulate(np.abs(law).reshape(D, -1).max(axis=1)[::-1])[::-1]
     return R, np.ascontiguousarray(tail)
