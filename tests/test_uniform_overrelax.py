@@ -11,35 +11,19 @@
 
 import pathlib
 import sys
-import warnings
 
 import numpy as np
 import pytest
-from scipy import stats
 
 from granlp import Problem, check, slab
 from granlp.errors import InvalidParameterError
-from granlp.samplers.uniform import ConvergenceWarning, UniformSampler, free_parameters, halfspaces
+from granlp.samplers.uniform import UniformSampler, free_parameters, halfspaces
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from polytope_reference import rejection_samples  # noqa: E402
+from polytope_reference import agree, rejection_samples, run_quiet  # noqa: E402
 
-ALPHA = 1e-3
 #: A 2 x 2 slab: 4 beads whose intervals are coupled (the polytope fills about half its bounding box).
 TINY = (2, 2)
-
-
-def _quiet_run(sampler, count, seed):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ConvergenceWarning)
-        return sampler.run(count, seed=seed)
-
-
-def _agrees(a, b):
-    """Two-sample chi-square on 8 quantile bins of ``b``: the p-value."""
-    edges = np.quantile(b, np.linspace(0, 1, 9))
-    edges[0], edges[-1] = -np.inf, np.inf
-    return stats.chi2_contingency(np.stack([np.histogram(a, edges)[0], np.histogram(b, edges)[0]]))[1]
 
 
 @pytest.fixture(scope="module")
@@ -57,17 +41,17 @@ def test_reflection_near_one_keeps_the_flat_measure(tiny, engine, direction):
     N = pr.n_beads
     s = UniformSampler(pr, chains=4, thin=50 * N, burn_in=100 * N, engine=engine, direction=direction,
                        overrelax=0.95)
-    nets = _quiet_run(s, 4000, seed=5)
+    nets = run_quiet(s, 4000, seed=5)
     assert check(nets).ok and s.diagnostics["stuck_steps"] == 0
     p = free_parameters(nets)[:, pr.geometry.mask]
     A, b = halfspaces(pr)
     assert np.all(p @ A.T <= b + 1e-9)
     for k in range(N):
-        assert _agrees(p[:, k], ref[:, k]) > ALPHA, k
+        assert agree(p[:, k], ref[:, k]), k
     # the bottom layer's q1 (its charges are fixed on this slab), through p -> forces
     q1 = np.stack([s.forces(x.reshape(TINY[::-1]))[0][-1] for x in ref[:1000]])
     for i in range(TINY[0]):
-        assert _agrees(nets.q1[:, -1, i], q1[:, i]) > ALPHA, i
+        assert agree(nets.q1[:, -1, i], q1[:, i]), i
 
 
 def _replica(A, b, x, moves, overrelax, rng, biased=False):
@@ -102,8 +86,8 @@ def test_the_comparison_detects_a_state_dependent_reflection(tiny):
     start = rejection_samples(pr, 4000, seed=7)
     good = _replica(A, b, start.copy(), 8, 0.95, np.random.default_rng(1))
     bad = _replica(A, b, start.copy(), 8, 0.95, np.random.default_rng(1), biased=True)
-    assert min(_agrees(good[:, k], ref[:, k]) for k in range(pr.n_beads)) > ALPHA
-    assert min(_agrees(bad[:, k], ref[:, k]) for k in range(pr.n_beads)) < ALPHA
+    assert all(agree(good[:, k], ref[:, k]) for k in range(pr.n_beads))
+    assert not all(agree(bad[:, k], ref[:, k]) for k in range(pr.n_beads))
 
 
 @pytest.mark.parametrize("engine", ["table", "cone"])
