@@ -178,7 +178,7 @@ Row moves (``row_moves``)
 The coordinate moves leave one slow mode: the mean of ``p`` over a row, which sets the
 row's horizontal stress (and so ``K``) and changes no charge. With the fitted
 coordinates the bottom half's stress ratio relaxed over 30-70 sweeps where the
-charges took 5-10 (docs/uniform.md, "Row moves"). So with ``row_moves="on"`` (the
+charges took 5-10 (docs/uniform.md, "Row moves and reflection"). So with ``row_moves="on"`` (the
 default with the fitted coordinates, ``"auto"``) each block of rows of the table
 engine starts with one move per row of the whole row: the same ``t`` added to the
 ``u`` of all its beads, drawn uniformly on the exact chord of that line
@@ -305,7 +305,7 @@ DEFAULT_COMPENSATION = 0.5 / TAN
 #: with the charge shear.
 DEFAULT_OVERRELAX = 0.0
 #: The same with the fitted coordinates, where reflection cuts the autocorrelation of the charges at mid
-#: depth by 1.4-1.7x (docs/uniform.md, "Row moves").
+#: depth by 1.4-1.7x (docs/uniform.md, "Row moves and reflection").
 FITTED_OVERRELAX = 0.6
 #: Bin edges of ``f`` whose occupation fractions are diagnosed (P(f) histogram).
 DEFAULT_F_BINS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, math.inf)
