@@ -79,7 +79,8 @@ def test_a_batch_of_row_moves_keeps_the_law_values_exact():
     H.suffix_min(mr, 0, smin)
     u0 = u.copy()
     rt = np.zeros(40)
-    stuck = H.row_moves((R, tail), 10, 26, S, (mb, mr, smin), u, 0.0, np.random.default_rng(8), rt)
+    stuck = H.row_moves((R, tail), 10, 26, S, (mb, mr, smin), u, 0.0, np.random.default_rng(8),
+                        (rt, np.empty((40, H.N_LAW)), np.zeros(H.N_LAW)))
     assert stuck == 0 and np.all(rt[:16] != 0)
     du = u - u0
     assert np.allclose(du[10:26], rt[:16, None], rtol=0, atol=1e-14) and np.all(du[:10] == 0) and np.all(du[26:] == 0)

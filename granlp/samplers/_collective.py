@@ -211,21 +211,11 @@ def collective_chain(grid, coef, tables, blocks, move, coll, rng, u, counts, out
     shear, overrelax = move
     n_moves, max_l, max_m, profile = coll
     spec = (max_l, max_m, profile)
-    rows, first, bz, bi = blocks
     n_burn, n_keep, thin = counts
     D, W = mask.shape
-    f = (np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)))
     d = (np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)))
     du = np.zeros((D, W))
-    mlog = 1
-    for k in range(rows.shape[0] - 1):
-        mlog = max(mlog, first[rows[k + 1]] - first[rows[k]])
-    work = (np.zeros((D, H.N_LAW * W)), np.zeros((D, W)), np.zeros(D), np.zeros((D, W)), np.zeros(D),
-            np.zeros((D, W), dtype=np.int64), np.zeros(mlog, dtype=np.int64), np.zeros(mlog, dtype=np.int64),
-            np.zeros(mlog), np.full(D, math.inf))
-    H.forward_sheared(mask, ul, ur, lid, w, coef, shear, u, 0, f)
-    H.law_slacks(coef, f, 0, work[0], work[1], work[2])
-    H.suffix_min(work[2], 0, work[9])
+    f, work = H.table_start(grid, coef, shear, blocks, u)
     stuck = 0
     kept = 0
     nrec = 0

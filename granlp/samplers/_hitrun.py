@@ -58,7 +58,7 @@ from ..equations import N_VCOEF, vertex_split
 
 __all__ = ["forward", "min_slack", "hitrun_step", "coordinate_step", "run_chain", "chain_kernel", "frictionless_kernel",
            "bead_coefficients", "N_COEF", "HITRUN", "COORDINATE", "MIXED", "forward_sheared", "sheared_of_p",
-           "response_tables", "row_tables", "row_moves", "law_slacks", "suffix_min", "table_sweep", "table_chain", "N_LAW", "CERT_MARGIN",
+           "response_tables", "row_tables", "row_moves", "law_slacks", "suffix_min", "table_sweep", "table_start", "table_chain", "N_LAW", "CERT_MARGIN",
            "chord_point", "NO_KERNEL"]
 
 #: Direction kinds of :func:`run_chain`.
@@ -594,6 +594,11 @@ def _law_response(mask, ul, ur, coef, shear, du):
     return np.stack([e1 - a1 * d1, b1 * d1 - e1, e2 - a2 * d2, b2 * d2 - e2, d1, d2], axis=-1)
 
 
+def _tail(law):
+    """``tail[dz]``: the largest ``|law|`` of the rows ``dz`` and below, shape (depth,) (:func:`_law_response` rows)."""
+    return np.ascontiguousarray(np.maximum.accumulate(np.abs(law).reshape(law.shape[0], -1).max(axis=1)[::-1])[::-1])
+
+
 def response_tables(mask, ul, ur, coef, shear):
     """The response of the contact laws to a unit move of one bead's sheared coordinate.
 
@@ -632,9 +637,8 @@ def response_tables(mask, ul, ur, coef, shear):
     u[0, 0] = 1.0
     law = _law_response(mask, ul, ur, coef, shear, u)
     G = np.ascontiguousarray(np.concatenate([law, law], axis=1).reshape(D, 2 * W * N_LAW))
-    tail = np.maximum.accumulate(np.abs(law).reshape(D, -1).max(axis=1)[::-1])[::-1]
     bead = np.abs(law).max(axis=2)
-    return G, np.ascontiguousarray(tail), np.ascontiguousarray(np.concatenate([bead, bead], axis=1))
+    return G, _tail(law), np.ascontiguousarray(np.concatenate([bead, bead], axis=1))
 
 
 def row_tables(mask, ul, ur, coef, shear, enabled=True):
@@ -671,13 +675,11 @@ def row_tables(mask, ul, ur, coef, shear, enabled=True):
     u = np.zeros((D, W))
     u[0, :] = 1.0
     law = _law_response(mask, ul, ur, coef, shear, u)
-    R = np.ascontiguousarray(law.mean(axis=1))
-    tail = np.maximum.accumulate(np.abs(law).reshape(D, -1).max(axis=1)[::-1])[::-1]
-    return R, np.ascontiguousarray(tail)
+    return np.ascontiguousarray(law.mean(axis=1)), _tail(law)
 
 
 @numba.njit(cache=True)
-def row_moves(rtab, a, b, S, mins, u, overrelax, rng, rt):
+def row_moves(rtab, a, b, S, mins, u, overrelax, rng, scratch):
     """Exact moves of whole rows ``a .. b - 1`` (:func:`row_tables`), one per row, top to bottom; returns the stuck ones.
 
     Each move adds ``t`` to the ``u`` of every bead of its row, ``t`` drawn on the
@@ -689,16 +691,18 @@ def row_moves(rtab, a, b, S, mins, u, overrelax, rng, rt):
     whose suffix minimum ``smin[z]``, less what this call's earlier moves can have
     taken off, is at least ``T tail[z - r]``.  On exit the law values ``S`` and
     ``mins = (mbead, mrow, smin)`` of the rows ``a`` and below include the moves
-    (the forces themselves are recomputed from ``u`` by the caller).  ``rt``
-    (length ``>= b - a``) receives the steps.
+    (the forces themselves are recomputed from ``u`` by the caller).
+    ``scratch = (rt, lawmin, acc)``, shapes ``(>= b - a,)``, ``(depth, N_LAW)`` and
+    ``(N_LAW,)``: ``rt`` receives the steps; ``lawmin`` holds the smallest value of
+    each law kind of a row (rows ``a`` to the deepest walked), ``acc`` a row's change.
     """
     R, tail = rtab
     mbead, mrow, smin = mins
+    rt, lawmin, acc = scratch
     D, W = u.shape
     c1 = 1.0 + CERT_MARGIN
     stuck = 0
     tsum = 0.0
-    lawmin = np.empty((D, N_LAW))  # smallest value of each law kind in a row, rows a .. hi - 1
     hi = a
     for r in range(a, b):
         tmin = -math.inf
@@ -737,7 +741,8 @@ def row_moves(rtab, a, b, S, mins, u, overrelax, rng, rt):
         for i in range(W):
             u[r, i] += t
     for z in range(a, D):
-        acc = np.zeros(N_LAW)
+        for k in range(N_LAW):
+            acc[k] = 0.0
         for j in range(a, min(b, z + 1)):
             for k in range(N_LAW):
                 acc[k] += rt[j - a] * R[z - j, k]
@@ -870,11 +875,11 @@ def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
     D, W = mask.shape
     c1 = 1.0 + CERT_MARGIN
     stuck = 0
-    rt = np.zeros(D)
+    scratch = (np.zeros(D), np.empty((D, N_LAW)), np.zeros(N_LAW))  # of row_moves
     for blk in range(rows.shape[0] - 1):
         a = rows[blk]
         if rtab[0].shape[0] > 0:
-            stuck += row_moves(rtab, a, rows[blk + 1], S, (mbead, mrow, smin), u, overrelax, rng, rt)
+            stuck += row_moves(rtab, a, rows[blk + 1], S, (mbead, mrow, smin), u, overrelax, rng, scratch)
         nlog = 0
         tsum = 0.0
         for z in range(a, D):
@@ -954,18 +959,15 @@ def suffix_min(mrow, z_from, smin):
 
 
 @numba.njit(cache=True)
-def table_chain(grid, coef, tables, blocks, move, rng, u, counts, out_p):
-    """A chain of :func:`table_sweep` sweeps from the sheared state ``u`` (in place).
+def table_start(grid, coef, shear, blocks, u):
+    """The exact network ``f = (p, q1, q2, s1, s2)`` of the sheared state ``u`` and the work arrays of :func:`table_sweep`.
 
-    ``move = (shear, overrelax)``: the shear of the coordinates (:func:`forward_sheared`) and the probability of
-    a reflected move (:func:`chord_point`).  ``counts = (n_burn, n_keep, thin)`` in
-    sweeps; ``out_p[k]`` receives the ``p`` of the ``k``-th stored state.  Returns
-    ``(stuck moves, p at the end)``.
+    ``work = (S, mbead, mrow, tbead, trow, abead, lz, li, lt, smin)``: the law values of
+    ``f`` with their bead and row minima (:func:`law_slacks`) and suffix minima
+    (:func:`suffix_min`), and the move log, as long as the largest block's moves.
     """
     mask, ul, ur, cyclic, lid, w = grid
-    shear = move[0]
     rows, first, bz, bi = blocks
-    n_burn, n_keep, thin = counts
     D, W = mask.shape
     f = (np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)))
     mlog = 1
@@ -977,6 +979,20 @@ def table_chain(grid, coef, tables, blocks, move, rng, u, counts, out_p):
     forward_sheared(mask, ul, ur, lid, w, coef, shear, u, 0, f)
     law_slacks(coef, f, 0, work[0], work[1], work[2])
     suffix_min(work[2], 0, work[9])
+    return f, work
+
+
+@numba.njit(cache=True)
+def table_chain(grid, coef, tables, blocks, move, rng, u, counts, out_p):
+    """A chain of :func:`table_sweep` sweeps from the sheared state ``u`` (in place).
+
+    ``move = (shear, overrelax)``: the shear of the coordinates (:func:`forward_sheared`) and the probability of
+    a reflected move (:func:`chord_point`).  ``counts = (n_burn, n_keep, thin)`` in
+    sweeps; ``out_p[k]`` receives the ``p`` of the ``k``-th stored state.  Returns
+    ``(stuck moves, p at the end)``.
+    """
+    n_burn, n_keep, thin = counts
+    f, work = table_start(grid, coef, move[0], blocks, u)
     stuck = 0
     kept = 0
     for sweep in range(n_burn + n_keep * thin):
