@@ -292,6 +292,8 @@ DIRECTIONS = {"hitrun": H.HITRUN, "coordinate": H.COORDINATE, "mixed": H.MIXED}
 ENGINES = ("auto", "table", "cone")
 #: Coordinates of the coordinate moves (module docstring, "Fitted coordinates").
 COORDINATES = ("auto", "fitted", "charge")
+#: Where the table engine applies (the refusals of the options that need it).
+_TABLE_APPLIES = "coordinate moves on a regular cyclic slab without holes whose every bead carries force"
 #: Values of ``row_moves`` (module docstring, "Row moves").
 ROW_MOVES = ("auto", "on", "off")
 #: Rows per block of the tabulated engine (:func:`granlp.samplers._hitrun.table_sweep`), by coordinates:
@@ -543,18 +545,14 @@ class UniformSampler(ChainSampler):
         table_ok = direction == "coordinate" and problem.regular and bool(g.cyclic) and bool(g.mask.all()) \
             and bool(self._free.all())
         if engine == "table" and not table_ok:
-            raise InvalidParameterError("engine='table' needs coordinate moves on a regular cyclic slab without "
-                                        "holes whose every bead carries force; use engine='cone' or 'auto'")
+            raise InvalidParameterError(f"engine='table' needs {_TABLE_APPLIES}; use engine='cone' or 'auto'")
         #: The engine in use: "table" or "cone" (``engine="auto"``: "table" wherever it applies).
         self.engine_used = "table" if (engine == "table" or (engine == "auto" and table_ok)) else "cone"
-        if coordinates == "fitted" and self.engine_used != "table":
-            raise InvalidParameterError("coordinates='fitted' needs the table engine (coordinate moves on a regular "
-                                        "cyclic slab without holes whose every bead carries force); use "
-                                        "coordinates='charge' or 'auto'")
-        if row_moves == "on" and self.engine_used != "table":
-            raise InvalidParameterError("row_moves='on' needs the table engine (coordinate moves on a regular "
-                                        "cyclic slab without holes whose every bead carries force); use "
-                                        "row_moves='off' or 'auto'")
+        for name, value, asked, other in (("coordinates", coordinates, "fitted", "charge"),
+                                          ("row_moves", row_moves, "on", "off")):
+            if value == asked and self.engine_used != "table":
+                raise InvalidParameterError(f"{name}={asked!r} needs the table engine ({_TABLE_APPLIES}); use "
+                                            f"{name}={other!r} or 'auto'")
         self.row_moves = row_moves
         self.coordinates = coordinates
         #: The coordinates in use: "fitted" or "charge" (``coordinates="auto"``: "fitted" with the table
