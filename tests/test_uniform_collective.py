@@ -181,3 +181,24 @@ def test_bad_settings_are_refused():
         CO.CollectiveSampler(pr, collective=(5, 1, 1, 2))
     with pytest.raises(InvalidParameterError, match="need the table engine"):
         CO.CollectiveSampler(pr, collective=(5, 1, 1, 1), engine="cone")
+
+
+@pytest.mark.parametrize("coordinates", ["fitted", "charge"])
+def test_certificate_after_collective_moves(coordinates):
+    # with an infinite tail bound every row is bounded law by law; the chain is the same
+    # bit for bit, so the suffix minima kept after the collective moves are valid stops
+    pr = Problem.create(slab(15, 60), 0.4)
+    s = CO.CollectiveSampler(pr, collective=(3, 5, 1, 1), chains=1, coordinates=coordinates)
+    st = s.start_chain(np.random.SeedSequence(1))
+    UniformSampler._advance_table(s, st, 0, 0)  # the tables and the state's u
+    (G, tail, gb, (R, rtail)), blocks = s._tables
+    mask, ul, ur, cyclic, lid, w, coef = s._static
+    out = []
+    for t in (tail, np.full_like(tail, np.inf)):
+        tables = (G, t, gb, (R, rtail if t is tail else np.full_like(rtail, np.inf)))
+        p = np.zeros((10,) + mask.shape)
+        CO.collective_chain((mask, ul, ur, True, lid, w), coef, tables, blocks, (s.shear(), 0.0), s.collective,
+                            np.random.default_rng(3), st["u"].copy(), (0, 10, 1), p, np.zeros((100, CO.N_STAT)))
+        out.append(p)
+    assert np.array_equal(out[0], out[1])
+    assert not np.array_equal(out[0][0], out[0][-1])

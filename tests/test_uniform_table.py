@@ -34,26 +34,31 @@ def _quiet_run(sampler, count, seed):
         return sampler.run(count, seed=seed)
 
 
-def _chain(pr, tail=None, sweeps=3, seed=2):
-    s = UniformSampler(pr, chains=1, engine="table")
+def _chain(pr, tail=None, sweeps=6, seed=2, coordinates="auto", row_moves="auto"):
+    s = UniformSampler(pr, chains=1, engine="table", coordinates=coordinates, row_moves=row_moves)
     st = s.start_chain(np.random.SeedSequence(1))
     s.advance(st, 0, 0)  # builds the tables
-    (G, t, gb, rtab), blocks = s._tables
+    (G, t, gb, (R, rtail)), blocks = s._tables
+    if tail is not None:
+        t, rtail = np.full_like(t, tail), np.full_like(rtail, tail)
     mask, ul, ur, cyclic, lid, w, coef = s._static
     u = st["u"].copy()
     out = np.zeros((sweeps,) + mask.shape)
-    H.table_chain((mask, ul, ur, True, lid, w), coef, (G, t if tail is None else tail, gb, rtab), blocks,
+    H.table_chain((mask, ul, ur, True, lid, w), coef, (G, t, gb, (R, rtail)), blocks,
                   (s.shear(), 0.0), np.random.default_rng(seed), u, (0, sweeps, 1), out)
     return out, s
 
 
-def test_certificate_skips_only_rows_that_cannot_bound_the_chord():
+@pytest.mark.parametrize("coordinates,row_moves", [("fitted", "on"), ("fitted", "off"), ("charge", "off")])
+def test_certificate_skips_only_rows_that_cannot_bound_the_chord(coordinates, row_moves):
     # an infinite tail bound makes the certificate fail everywhere: every row of every
-    # cone is brought up to date and bounded law by law, and the chain is the same
+    # cone is brought up to date and bounded law by law, and the chain is the same over
+    # several sweeps (the stop rows of a sweep's first rows use the suffix minima that
+    # the previous sweep's last rows changed)
     pr = Problem.create(slab(15, 60), 0.4)
-    fast, s = _chain(pr)
-    (G, tail, _, _), _ = s._tables
-    slow, _ = _chain(pr, tail=np.full_like(tail, np.inf))
+    fast, s = _chain(pr, coordinates=coordinates, row_moves=row_moves)
+    assert s.coordinates_used == coordinates and s.row_moves_used() == (row_moves == "on")
+    slow, _ = _chain(pr, tail=np.inf, coordinates=coordinates, row_moves=row_moves)
     assert np.array_equal(fast, slow)
     assert not np.array_equal(fast[0], fast[-1])
 

@@ -946,6 +946,8 @@ def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
         forward_sheared(mask, ul, ur, lid, w, coef, shear, u, a, f)
         law_slacks(coef, f, a, S, mbead, mrow)
         suffix_min(mrow, a, smin)
+    # the suffix minima of the rows above the last group predate the later groups' moves
+    suffix_min(mrow, 0, smin)
     return stuck
 
 
