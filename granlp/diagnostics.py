@@ -33,7 +33,8 @@ from scipy import special
 from ._docstrings import fill_doc
 
 __all__ = ["rhat", "ess", "mcse_mean", "autocorrelation", "split_chains", "rank_normalize", "summarize",
-           "chain_verdict", "convergence_verdict", "rhat_noise_floor", "ConvergenceWarning", "RHAT_MAX"]
+           "chain_verdict", "convergence_verdict", "rhat_noise_floor", "rhat_noise_limits", "ConvergenceWarning",
+           "RHAT_MAX"]
 
 #: Largest R-hat of a converged run (Vehtari et al. 2021 recommend 1.01).
 RHAT_MAX = 1.01
@@ -305,6 +306,48 @@ def rhat_noise_floor(n_chains, n_quantities, rhat_max=RHAT_MAX, confidence=0.95)
     x = special.chdtri(m - 1, 1.0 - confidence ** (1.0 / (2 * q)))
     n = (x / (m - 1) - 1.0) / (rhat_max ** 2 - 1.0)
     return float(m * n)
+
+
+def rhat_noise_limits(draws, alarm=0.01):
+    """The R-hat of each quantity that stationary chains of the same autocorrelation exceed only by chance.
+
+    The counterpart of :func:`rhat_noise_floor` for short, autocorrelated chains (a
+    pilot run): for ``M = 2 n_chains`` split chains of ``n`` draws, ``R-hat^2 = 1 -
+    1/n + B / (n W)``, and for stationary chains the variance of a split chain's mean
+    is ``W tau / n`` times ``X = chi2_{M-1} / (M - 1)``, ``tau`` the integrated
+    autocorrelation time in draws.  With ``tau = M n / ESS`` (the bulk ESS,
+    :func:`ess`), ``R-hat^2 - 1 = M X / ESS - 1 / n``, ``X`` taken at its ``1 - alarm
+    / (2 q)`` quantile (``q`` quantities, each with a bulk and a folded R-hat;
+    Bonferroni).  For independent draws this is the law :func:`rhat_noise_floor`
+    uses.  A chain displaced from the others lowers the ESS and so raises the limit:
+    what catches it is a length test in the same ESS (at least so many ``tau``), as
+    in the uniform sampler's pilot.
+
+    Parameters
+    ----------
+    draws : dict of str -> array_like, shape (n_chains, n_draws)
+        As :func:`summarize`.
+    alarm : float
+        Probability, in (0, 1), that stationary chains exceed some quantity's limit.
+
+    Returns
+    -------
+    dict of str -> float
+        The limit of each quantity (``inf`` when its ESS is not positive).
+    """
+    if not 0 < alarm < 1:
+        raise ValueError(f"alarm must be in (0, 1), got {alarm!r}")
+    q = max(len(draws), 1)
+    out = {}
+    for name, x in draws.items():
+        m, n = split_chains(x).shape
+        e = ess(x, "bulk")
+        if m < 2 or not e > 0:
+            out[name] = math.inf
+            continue
+        x_q = special.chdtri(m - 1, alarm / (2 * q)) / (m - 1)
+        out[name] = math.sqrt(max(1.0 + m * x_q / e - 1.0 / n, 1.0))
+    return out
 
 
 def chain_verdict(quantities, rhat_max=RHAT_MAX):

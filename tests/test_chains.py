@@ -156,7 +156,7 @@ def test_adaptive_burn_in_and_thin_from_the_measured_autocorrelation():
     N = s.problem.n_beads
     nets = _quiet(s.run, 40, seed=2)
     t = s.diagnostics["tuned"]
-    assert t["passed"] and t["pilot_rhat"] <= 1.05
+    assert t["passed"] and t["pilot_rhat"] < 1.5
     assert t["thin"] == s.thin and t["thin"] % N == 0 and t["thin"] >= N * t["tau_sweeps"]
     assert t["burn_in"] == s.burn_in == t["pilot_sweeps"] * N
     assert t["pilot_sweeps"] // 2 >= 10 * t["tau_sweeps"]
@@ -187,3 +187,38 @@ def test_default_segments_per_chain():
     s = _sampler()  # 2 chains
     assert default_chunk_size(200, 20, s) == 13  # ceil(100 / 8) stored networks per segment
     assert default_chunk_size(200, 20) == 2  # independent draws: unchanged
+
+
+
+def _ar1(rng, shape, rho):
+    # stationary AR(1) draws, unit variance, along the last axis
+    x = np.empty(shape)
+    x[..., 0] = rng.standard_normal(shape[:-1])
+    e = rng.standard_normal(shape) * np.sqrt(1 - rho ** 2)
+    for k in range(1, shape[-1]):
+        x[..., k] = rho * x[..., k - 1] + e[..., k]
+    return x
+
+
+def test_pilot_test_passes_stationary_chains_and_stops_a_displaced_one():
+    # a pilot's second half: 11 quantities, 4 chains of 160 states of an AR(1) process
+    # with tau = 13 sweeps.  Stationary chains are calm (R-hat within its noise) in at
+    # least 95 % of pilots; one chain displaced by 3 standard deviations (stuck
+    # elsewhere, or its start not forgotten) lowers the ESS, so the measured tau grows
+    # and the half is too short for PILOT_TAUS of them, or R-hat is above its limit
+    from granlp.samplers.uniform import PILOT_TAUS, pilot_test
+
+    rng = np.random.default_rng(5)
+    rho = 12 / 14
+    reps, calm, passed = 100, 0, 0
+    for _ in range(reps):
+        x = {f"q{k}": _ar1(rng, (4, 160), rho) for k in range(11)}
+        tau, rh, ok = pilot_test(x)
+        calm += ok
+        assert 5 < tau < 60  # the largest of 11 noisy estimates of 13
+        for v in x.values():
+            v[0] += 3.0
+        tau, rh, ok = pilot_test(x)
+        passed += ok and 160 >= PILOT_TAUS * tau
+    assert calm >= 0.95 * reps
+    assert passed <= 0.05 * reps

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from granlp.diagnostics import (autocorrelation, chain_verdict, convergence_verdict, ess, mcse_mean, rhat, split_chains,
-                                summarize)
+                                summarize, rhat_noise_limits, rhat_noise_floor)
 
 
 def _ar1(rng, phi, m, n):
@@ -123,3 +123,28 @@ def test_verdict_says_when_the_ess_is_below_the_noise_floor():
     # a run with plenty of effective draws that still fails gets no such excuse
     far = dict(bad, min_ess_bulk=5000.0)
     assert "even independent draws" not in convergence_verdict(far)
+
+
+def test_rhat_noise_limits_hold_stationary_chains():
+    # the R-hat noise of a pilot run: 11 quantities, 4 chains of 160 states of an AR(1)
+    # process with tau = 13: stationary chains exceed some limit in at most a few % of
+    # pilots (the alarm is 1 %, the chi-square law of the split-chain means an approximation)
+    rng = np.random.default_rng(11)
+    rho = 12 / 14  # tau = (1 + rho) / (1 - rho) = 13
+    reps, fails = 150, 0
+    for _ in range(reps):
+        d = {f"q{k}": _ar1(rng, rho, 4, 160) for k in range(11)}
+        lim = rhat_noise_limits(d, alarm=0.01)
+        fails += any(rhat(v) > lim[k] for k, v in d.items())
+    assert fails <= 0.05 * reps
+    # independent draws: the law of rhat_noise_floor (its number of draws passes 1.01
+    # with probability 95 %, so the 95 % limit at that number is about 1.01)
+    n = int(rhat_noise_floor(4, 11, 1.01, 0.95) / 8)
+    iid = {f"q{k}": rng.standard_normal((4, 2 * n)) for k in range(11)}
+    lim = np.array(list(rhat_noise_limits(iid, alarm=0.05).values()))
+    assert np.all(np.abs(lim - 1.01) < 0.003)
+    # more draws, a tighter limit
+    long = rhat_noise_limits({"a": _ar1(rng, rho, 4, 160), "b": _ar1(rng, rho, 4, 1600)})
+    assert long["a"] > long["b"] > 1
+    with pytest.raises(ValueError, match="alarm"):
+        rhat_noise_limits(iid, alarm=1.5)

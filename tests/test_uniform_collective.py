@@ -192,6 +192,7 @@ def test_certificate_after_collective_moves(coordinates):
     st = s.start_chain(np.random.SeedSequence(1))
     UniformSampler._advance_table(s, st, 0, 0)  # the tables and the state's u
     (G, tail, gb, (R, rtail)), blocks = s._tables
+    blocks = blocks[:4] + (0,)  # every move logged: the same additions in the same order either way
     mask, ul, ur, cyclic, lid, w, coef = s._static
     out = []
     for t in (tail, np.full_like(tail, np.inf)):

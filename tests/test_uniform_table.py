@@ -34,11 +34,13 @@ def _quiet_run(sampler, count, seed):
         return sampler.run(count, seed=seed)
 
 
-def _chain(pr, tail=None, sweeps=6, seed=2, coordinates="auto", row_moves="auto"):
+def _chain(pr, tail=None, sweeps=6, seed=2, coordinates="auto", row_moves="auto", near=None):
     s = UniformSampler(pr, chains=1, engine="table", coordinates=coordinates, row_moves=row_moves)
     st = s.start_chain(np.random.SeedSequence(1))
     s.advance(st, 0, 0)  # builds the tables
     (G, t, gb, (R, rtail)), blocks = s._tables
+    if near is not None:
+        blocks = blocks[:4] + (near,)
     if tail is not None:
         t, rtail = np.full_like(t, tail), np.full_like(rtail, tail)
     mask, ul, ur, cyclic, lid, w, coef = s._static
@@ -56,11 +58,31 @@ def test_certificate_skips_only_rows_that_cannot_bound_the_chord(coordinates, ro
     # several sweeps (the stop rows of a sweep's first rows use the suffix minima that
     # the previous sweep's last rows changed)
     pr = Problem.create(slab(15, 60), 0.4)
-    fast, s = _chain(pr, coordinates=coordinates, row_moves=row_moves)
+    fast, s = _chain(pr, coordinates=coordinates, row_moves=row_moves, near=0)
     assert s.coordinates_used == coordinates and s.row_moves_used() == (row_moves == "on")
-    slow, _ = _chain(pr, tail=np.inf, coordinates=coordinates, row_moves=row_moves)
+    slow, _ = _chain(pr, tail=np.inf, coordinates=coordinates, row_moves=row_moves, near=0)
     assert np.array_equal(fast, slow)
     assert not np.array_equal(fast[0], fast[-1])
+
+
+@pytest.mark.parametrize("near", [1, 5, 32, 100])
+def test_near_field_updates_are_the_logged_moves(near):
+    # a move's change added at once to its near rows instead of logged: with the
+    # certificate off every bead is brought up to date before each move reads it, so
+    # the additions come in the same order and the chain is the all-logged one (near = 0)
+    # bit for bit; a wrong split between near and logged moves would count a move twice
+    # or not at all.  With the certificate on, a bead's near and logged moves may be
+    # added in another order: the same chain to rounding over the first sweep (about
+    # 1e-9 here; later sweeps amplify the last bits through chord ends set by laws of
+    # small response, so they are compared only with the certificate off)
+    pr = Problem.create(slab(15, 120), 0.4)
+    logged, s = _chain(pr, tail=np.inf, near=0, coordinates="fitted", sweeps=3)
+    assert s._tables[1][4] > 0  # the fitted coordinates' default near field
+    got, _ = _chain(pr, tail=np.inf, near=near, coordinates="fitted", sweeps=3)
+    assert np.array_equal(got, logged)
+    first, _ = _chain(pr, near=near, coordinates="fitted", sweeps=1)
+    np.testing.assert_allclose(first[0], logged[0], rtol=0, atol=1e-7)
+    assert not np.array_equal(logged[0], logged[-1])
 
 
 def test_tabulated_response_is_the_layer_recursion():

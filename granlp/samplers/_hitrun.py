@@ -834,43 +834,49 @@ def _sync_bead(G, z, i, S, lz, li, lt, start, stop, W):
 def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
     """One sweep of exact coordinate moves over a regular cyclic slab, row by row; returns the stuck moves.
 
-    ``blocks = (rows, first, bz, bi)``: the beads of row ``r`` are ``(bz[j], bi[j])``
+    ``blocks = (rows, first, bz, bi, near)``: the beads of row ``r`` are ``(bz[j], bi[j])``
     for ``first[r] <= j < first[r+1]``; the rows are visited top to bottom, each with
     as many coordinate moves as it has beads, each on one of its beads drawn
     uniformly, each on the exact chord of the line in the whole polytope.  After
     every group of rows ``rows[k] .. rows[k+1] - 1`` the network is recomputed from
     ``u`` from the group down (:func:`forward_sheared`), exact again.
 
-    Within a group the forces are not updated move by move.  The moves are logged
-    (row, column, ``t``); a bead's law values ``S`` are brought up to date (the
-    logged moves applied from the table, :func:`_sync_bead`) only when a move needs
-    them exactly.  A move at ``(z0, i0)`` walks the rows ``z >= z0`` of its cone,
-    keeping the chord ``[tmin, tmax]`` found so far and ``T = max(-tmin, tmax)``.
-    A bead whose smallest law value when last exact, minus what the moves logged
-    since then can have taken off (``(tsum - tsync) tail[max(z - r, 0)]``, ``tsum``
-    the sum of the logged ``|t|``, every logged move at a row ``<= r``, the row
-    being moved), is at least ``T`` times the largest change of its laws under a
-    unit move (``bead``), cannot shorten the chord: each of its laws ``g0 + t g1``
-    has ``g0 >= |g1| T``, the skip test of :func:`_bead_bounds`.  A row is passed
-    over in one comparison when the same holds with the row's smallest values and
-    ``tail[z - z0]``; otherwise its beads are tested one by one, and the others
-    brought up to date and bounded law by law.  So the chord is the one the
-    law-by-law walk of the whole cone gives.  ``t`` is then drawn on it as in
-    :func:`coordinate_step` (:func:`chord_point`, ``move = (shear, overrelax)``,
-    ``shear`` as in :func:`forward_sheared`).  The walk stops at the first row ``z``
-    below which no law can shorten the chord: ``smin[z]``, the smallest law value
-    of the rows ``z`` and below when last exact (at the start of the group), minus
-    what the logged moves can have taken off, is at least ``T tail[z - z0]``.
+    Within a group the forces are not updated move by move.  A move's change of the
+    law values ``S`` is added at once to the ``near`` rows from its own (its *near
+    field*, a contiguous slice of the table per row); deeper, the moves are logged
+    (row, column, ``t``) and a bead's law values are brought up to date (the logged
+    moves applied from the table, :func:`_sync_bead`) only when a move needs them
+    exactly.  Moves come row by row, so the logged moves a bead of row ``z`` lacks
+    are a prefix of the log: those of the rows ``<= z - near`` (``lend``), all at
+    least ``near`` rows above it.
+
+    A move at ``(z0, i0)`` walks the rows ``z >= z0`` of its cone, keeping the chord
+    ``[tmin, tmax]`` found so far and ``T = max(-tmin, tmax)``.  A bead whose
+    smallest law value when last exact, minus what the logged moves it lacks can
+    have taken off (the sum of their ``|t|``, from the running sums ``cts``, times
+    ``tail[max(z - r, near)]``, ``r`` the row being moved), is at least ``T`` times
+    the largest change of its laws under a unit move (``bead``), cannot shorten the
+    chord: each of its laws ``g0 + t g1`` has ``g0 >= |g1| T``, the skip test of
+    :func:`_bead_bounds`.  A row is passed over in one comparison when the same holds
+    with the row's smallest values and ``tail[z - z0]``; otherwise its beads are
+    tested one by one, and the others brought up to date and bounded law by law.  So
+    the chord is the one the law-by-law walk of the whole cone gives.  ``t`` is then
+    drawn on it as in :func:`coordinate_step` (:func:`chord_point`, ``move = (shear,
+    overrelax)``, ``shear`` as in :func:`forward_sheared`).  The walk stops at the
+    first row ``z`` below which no law can shorten the chord: ``smin[z]``, the
+    smallest law value of the rows ``z`` and below at the start of the group, minus
+    what all the group's moves can have taken off, is at least ``T tail[z - z0]``.
+    With ``near = 0`` every move is logged.
 
     ``u`` is the state, ``f = (p, q1, q2, s1, s2)`` its network (exact on entry
-    and on exit); ``work = (S, mbead, mrow, tbead, trow, abead, lz, li, lt, smin)``,
-    with ``S, mbead, mrow`` those of ``f`` on entry (:func:`law_slacks`) and ``smin``
-    their suffix minima (:func:`suffix_min`).
+    and on exit); ``work = (S, mbead, mrow, tbead, trow, abead, lz, li, lt, smin, cts,
+    lend)``, with ``S, mbead, mrow`` those of ``f`` on entry (:func:`law_slacks`) and
+    ``smin`` their suffix minima (:func:`suffix_min`) (:func:`table_start`).
     """
     mask, ul, ur, cyclic, lid, w = grid
     G, tail, gbead, rtab = tables
-    rows, first, bz, bi = blocks
-    S, mbead, mrow, tbead, trow, abead, lz, li, lt, smin = work
+    rows, first, bz, bi, near = blocks
+    S, mbead, mrow, tbead, trow, abead, lz, li, lt, smin, cts, lend = work
     shear, overrelax = move
     D, W = mask.shape
     c1 = 1.0 + CERT_MARGIN
@@ -881,7 +887,7 @@ def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
         if rtab[0].shape[0] > 0:
             stuck += row_moves(rtab, a, rows[blk + 1], S, (mbead, mrow, smin), u, overrelax, rng, scratch)
         nlog = 0
-        tsum = 0.0
+        cts[0] = 0.0
         for z in range(a, D):
             trow[z] = 0.0
             for i in range(W):
@@ -900,6 +906,7 @@ def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
                 tmin = -math.inf
                 tmax = math.inf
                 T = math.inf
+                tsum = cts[nlog]
                 for z in range(z0, D):
                     dz = z - z0
                     dd = z - r
@@ -907,7 +914,12 @@ def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
                         dd = 0
                     if smin[z] - tsum * tail[dd] * c1 >= T * tail[dz] * c1:
                         break
-                    if mrow[z] - (tsum - trow[z]) * tail[dd] * c1 >= T * tail[dz] * c1:
+                    # the logged moves row z lacks: those of the rows <= z - near
+                    zl = z - near
+                    nl = nlog if zl >= r else (lend[zl] if zl >= a else 0)
+                    tz = cts[nl]
+                    tl = tail[dd if dd > near else near]
+                    if mrow[z] - (tz - trow[z]) * tl * c1 >= T * tail[dz] * c1:
                         continue
                     grow = G[dz]
                     gb = gbead[dz]
@@ -917,11 +929,11 @@ def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
                         gi = gb[o + i]
                         # a bead the move does not reach (a zero response: the moved row but the
                         # moved bead, the columns outside the cone) cannot bound the chord
-                        if gi > 0.0 and not (mbead[z, i] - (tsum - tbead[z, i]) * tail[dd] * c1 >= T * gi * c1):
-                            if abead[z, i] < nlog:
-                                mbead[z, i] = _sync_bead(G, z, i, S, lz, li, lt, abead[z, i], nlog, W)
-                                abead[z, i] = nlog
-                                tbead[z, i] = tsum
+                        if gi > 0.0 and not (mbead[z, i] - (tz - tbead[z, i]) * tl * c1 >= T * gi * c1):
+                            if abead[z, i] < nl:
+                                mbead[z, i] = _sync_bead(G, z, i, S, lz, li, lt, abead[z, i], nl, W)
+                                abead[z, i] = nl
+                                tbead[z, i] = tz
                             base = N_LAW * i
                             for k in range(N_LAW):
                                 g0 = S[z, base + k]
@@ -938,17 +950,39 @@ def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
                     continue
                 t = chord_point(tmin, tmax, overrelax, rng)
                 u[z0, i0] += t
+                _near_update(G, z0, i0, t, min(z0 + near, D), S, mbead, mrow)
                 lz[nlog] = z0
                 li[nlog] = i0
                 lt[nlog] = t
+                cts[nlog + 1] = cts[nlog] + abs(t)
                 nlog += 1
-                tsum += abs(t)
+            lend[r] = nlog
         forward_sheared(mask, ul, ur, lid, w, coef, shear, u, a, f)
         law_slacks(coef, f, a, S, mbead, mrow)
         suffix_min(mrow, a, smin)
     # the suffix minima of the rows above the last group predate the later groups' moves
     suffix_min(mrow, 0, smin)
     return stuck
+
+
+@numba.njit(cache=True, inline="always")
+def _near_update(G, z0, i0, t, z1, S, mbead, mrow):
+    # add the move t at (z0, i0) to the law values of the rows z0 .. z1-1, with their bead and row minima
+    W = mbead.shape[1]
+    L = N_LAW * W
+    o = N_LAW * (W - i0)
+    for z in range(z0, z1):
+        g = G[z - z0, o:o + L]
+        row = S[z]
+        for j in range(L):  # contiguous slices indexed by the loop variable: vectorised
+            row[j] += t * g[j]
+        m = math.inf
+        for i in range(W):
+            b = N_LAW * i
+            mb = min(min(min(row[b], row[b + 1]), min(row[b + 2], row[b + 3])), min(row[b + 4], row[b + 5]))
+            mbead[z, i] = mb
+            m = min(m, mb)
+        mrow[z] = m
 
 
 @numba.njit(cache=True)
@@ -964,12 +998,13 @@ def suffix_min(mrow, z_from, smin):
 def table_start(grid, coef, shear, blocks, u):
     """The exact network ``f = (p, q1, q2, s1, s2)`` of the sheared state ``u`` and the work arrays of :func:`table_sweep`.
 
-    ``work = (S, mbead, mrow, tbead, trow, abead, lz, li, lt, smin)``: the law values of
-    ``f`` with their bead and row minima (:func:`law_slacks`) and suffix minima
-    (:func:`suffix_min`), and the move log, as long as the largest block's moves.
+    ``work = (S, mbead, mrow, tbead, trow, abead, lz, li, lt, smin, cts, lend)``: the
+    law values of ``f`` with their bead and row minima (:func:`law_slacks`) and suffix
+    minima (:func:`suffix_min`), and the move log, as long as the largest block's moves,
+    with its running sums of ``|t|`` and where each row's moves end.
     """
     mask, ul, ur, cyclic, lid, w = grid
-    rows, first, bz, bi = blocks
+    rows, first, bz, bi, near = blocks
     D, W = mask.shape
     f = (np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)), np.zeros((D, W)))
     mlog = 1
@@ -977,7 +1012,7 @@ def table_start(grid, coef, shear, blocks, u):
         mlog = max(mlog, first[rows[k + 1]] - first[rows[k]])
     work = (np.zeros((D, N_LAW * W)), np.zeros((D, W)), np.zeros(D), np.zeros((D, W)), np.zeros(D),
             np.zeros((D, W), dtype=np.int64), np.zeros(mlog, dtype=np.int64), np.zeros(mlog, dtype=np.int64),
-            np.zeros(mlog), np.full(D, math.inf))
+            np.zeros(mlog), np.full(D, math.inf), np.zeros(mlog + 1), np.zeros(D, dtype=np.int64))
     forward_sheared(mask, ul, ur, lid, w, coef, shear, u, 0, f)
     law_slacks(coef, f, 0, work[0], work[1], work[2])
     suffix_min(work[2], 0, work[9])

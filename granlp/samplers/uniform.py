@@ -148,14 +148,17 @@ on it, at a cost that depends on the depth only through cheap per-row bookkeepin
    change of any law ``d`` or more rows below a unit move.
 2. The piling is swept top to bottom, row by row; in a row, as many moves as it
    has beads, each on one of its beads drawn uniformly.  Forces are not updated
-   move by move: the moves are logged, and a bead's law values are brought up to
-   date (the logged moves applied from the table) only when a move needs them
-   exactly.  After every :data:`TABLE_BLOCK_ROWS` rows the network is recomputed
+   move by move.  A move's change of the law values is added at once to the
+   :data:`TABLE_NEAR_ROWS` rows from its own (its near field, one contiguous slice
+   of the table per row); deeper, the moves are logged, and a bead's law values are
+   brought up to date (the logged moves applied from the table) only when a move
+   needs them exactly.  After every :data:`TABLE_BLOCK_ROWS` rows the network is recomputed
    from ``u`` from there down (``O(width x rows below)``), so rounding never
    accumulates and the log stays short.
 3. A move walks down its cone keeping the chord found so far, ``T = max(-tmin,
-   tmax)``.  A bead whose smallest law value when last exact, minus what the moves
-   logged since can have taken off (``sum |t| x tail``), is at least ``T`` times the
+   tmax)``.  A bead whose smallest law value when last exact, minus what the logged
+   moves it lacks can have taken off (``sum |t| x tail``, ``tail`` at least ``near``
+   rows down), is at least ``T`` times the
    largest change of its laws under a unit move cannot shorten the chord (each of
    its laws has ``g0 >= |g1| T``, the skip test of the cone engine); a whole row is
    passed over in one comparison when the same holds for its smallest values and
@@ -217,7 +220,9 @@ Adaptive burn-in and thinning
 -----------------------------
 ``thin=None`` (the default; :meth:`UniformSampler.prepare`): before
 storing anything, the chains run a pilot, one state stored per sweep, in rounds that
-double its length, until the second half of the pilot has R-hat at most 1.05 and is
+double its length, until the second half of the pilot has R-hat at most 1.05, or
+within what stationary chains of its autocorrelation show by chance
+(:func:`granlp.diagnostics.rhat_noise_limits`), and is
 at least 10 integrated autocorrelation times ``tau`` long (``tau`` in sweeps, from
 the smaller of the bulk and tail ESS of each diagnosed quantity, the largest over
 the quantities).  The pilot is the burn-in; the thinning is ``ceil(tau)`` sweeps, so
@@ -271,7 +276,7 @@ import time
 
 import numpy as np
 
-from ..diagnostics import ConvergenceWarning, chain_verdict, summarize
+from ..diagnostics import ConvergenceWarning, chain_verdict, rhat_noise_limits, summarize
 from ..equations import N_VCOEF, TAN, vertex_coefficients
 from ..errors import BuilderStalledError, InvalidParameterError
 from ..network import cascade
@@ -281,8 +286,9 @@ from ._shear import FIT_MIN_ROWS, circulant, decays, fit_kernel
 from .base import ChainSampler
 
 __all__ = ["UniformSampler", "ConvergenceWarning", "frictionless_p", "halfspaces", "free_parameters",
-           "DIRECTIONS", "STARTS", "ENGINES", "COORDINATES", "ROW_MOVES", "DEFAULT_F_BINS", "DEFAULT_COMPENSATION", "TABLE_BLOCK_ROWS",
-           "DEFAULT_OVERRELAX", "FITTED_OVERRELAX"]
+           "DIRECTIONS", "STARTS", "ENGINES", "COORDINATES", "ROW_MOVES", "DEFAULT_F_BINS", "DEFAULT_COMPENSATION",
+           "TABLE_BLOCK_ROWS", "TABLE_NEAR_ROWS", "DEFAULT_OVERRELAX", "FITTED_OVERRELAX",
+           "PILOT_RHAT", "PILOT_TAUS", "PILOT_ALARM", "MAX_PILOT_SWEEPS", "pilot_test"]
 
 #: Starting-point strategies (module docstring, "Start").
 STARTS = ("auto", "builder", "centre", "lp")
@@ -301,6 +307,13 @@ ROW_MOVES = ("auto", "on", "off")
 #: at 15 x 1000: 820, 266, 245 and 299 ms per sweep for 1, 8, 16 and 32 rows); the charge shear's
 #: slowly decaying response keeps one row (the earlier chains).
 TABLE_BLOCK_ROWS = {"fitted": 16, "charge": 1}
+#: Near field of the tabulated engine, in rows, by coordinates: a move's change of the law values is
+#: added at once to this many rows from its own, deeper ones are logged (``near`` of
+#: :func:`granlp.samplers._hitrun.table_sweep`; 0 logs every move).  Measured with the fitted
+#: coordinates, ms per sweep for 0, 16, 32 and 48 rows: 103, 68, 59 and 63 at 15 x 1000, 16.1, 10.2,
+#: 8.7 and 9.3 at 15 x 200, 91, 63, 54 and 49 at 50 x 100; the charge shear gains 10-20 % at 16 rows
+#: and keeps 0 (its chains stay those of the logged moves bit for bit).
+TABLE_NEAR_ROWS = {"fitted": 32, "charge": 0}
 #: Default compensation ``lambda`` of the sheared coordinates ``u`` (``dp = du + lambda dC``).
 DEFAULT_COMPENSATION = 0.5 / TAN
 #: Default probability that a move reflects the point about its chord's midpoint (module docstring, "Moves"),
@@ -402,10 +415,36 @@ def _int_option(name, v, minimum):
 
 #: Largest pilot run of an adaptive burn-in, in sweeps per chain.
 MAX_PILOT_SWEEPS = 4000
-#: The pilot's test: R-hat of its second half at most this, and that half at least
-#: ``PILOT_TAUS`` integrated autocorrelation times long.
+#: The pilot's test: R-hat of its second half at most this, or within the noise of
+#: stationary chains (:func:`granlp.diagnostics.rhat_noise_limits`, at the alarm
+#: probability ``PILOT_ALARM``), and that half at least ``PILOT_TAUS`` integrated
+#: autocorrelation times long.
 PILOT_RHAT = 1.05
 PILOT_TAUS = 10
+#: Probability that stationary chains fail the pilot's R-hat test, all quantities together.
+PILOT_ALARM = 0.01
+
+
+def pilot_test(traces):
+    """The pilot's measures of traces ``(chains, n)``, one state per sweep: ``(tau, largest R-hat, calm)``.
+
+    ``tau`` (sweeps) is ``chains * n / ESS`` with the smaller of the bulk and tail ESS
+    of each quantity, the largest over the quantities; ``calm``: every quantity's
+    R-hat is at most :data:`PILOT_RHAT` or within the noise of stationary chains
+    (:func:`granlp.diagnostics.rhat_noise_limits` at :data:`PILOT_ALARM`).  Constant
+    quantities are left out; with fewer than 4 states, ``(inf, inf, False)``.
+    """
+    q = {k: v for k, v in traces.items() if np.ptp(v) > 0}
+    m, n = next(iter(traces.values())).shape
+    if n < 4 or not q:
+        return math.inf, math.inf, False
+    summ = summarize(q)
+    es = [min(v["ess_bulk"], v["ess_tail"]) if v["ess_tail"] == v["ess_tail"] else v["ess_bulk"]
+          for v in summ.values()]
+    es = [e for e in es if e == e and e > 0]
+    rh = np.array([v["rhat"] for v in summ.values()])
+    limits = np.maximum(PILOT_RHAT, list(rhat_noise_limits(q, PILOT_ALARM).values()))
+    return (m * n / min(es) if es else math.inf), float(rh.max()), bool(np.all(rh <= limits))
 
 
 def _account(state, steps, stuck, t0, c0):
@@ -841,8 +880,9 @@ class UniformSampler(ChainSampler):
         Does nothing unless ``thin`` is None (measured, the default).  The chains run in
         rounds (about 20 sweeps, then doubling the length so far), storing one
         state per sweep, until the second half of what they ran passes the test:
-        its largest R-hat at most :data:`PILOT_RHAT` and its length per chain at
-        least :data:`PILOT_TAUS` integrated autocorrelation times ``tau`` (in
+        each quantity's R-hat at most :data:`PILOT_RHAT` or within the noise of
+        stationary chains (:func:`granlp.diagnostics.rhat_noise_limits`), and its length per
+        chain at least :data:`PILOT_TAUS` integrated autocorrelation times ``tau`` (in
         sweeps, ``chains * n / ESS`` with the smaller of the bulk and tail ESS of
         each diagnosed quantity, the largest over quantities), or until
         :data:`MAX_PILOT_SWEEPS`.  The whole pilot is the burn-in (a given
@@ -889,8 +929,8 @@ class UniformSampler(ChainSampler):
                 total += add
                 n = total // N
                 half = {k: np.stack([np.concatenate(h[k])[n - n // 2:] for h in hist]) for k in hist[0]}
-                tau, rh = self._pilot_test(half)
-                passed = rh <= PILOT_RHAT and n // 2 >= PILOT_TAUS * tau and total >= floor
+                tau, rh, calm = pilot_test(half)
+                passed = calm and n // 2 >= PILOT_TAUS * tau and total >= floor
                 if passed or n >= MAX_PILOT_SWEEPS:
                     break
                 add = max(block, min(total, MAX_PILOT_SWEEPS * N - total) // block * block)
@@ -902,19 +942,6 @@ class UniformSampler(ChainSampler):
         self.tuned = {"burn_in": self.burn_in, "thin": self.thin, "tau_sweeps": tau, "pilot_sweeps": total // N,
                       "pilot_rhat": rh, "passed": bool(passed)}
         return self.tuned
-
-    def _pilot_test(self, traces):
-        """``(tau in sweeps, largest R-hat)`` of pilot traces (chains, n), one state per sweep."""
-        q = {k: v for k, v in traces.items() if np.ptp(v) > 0}
-        m, n = next(iter(traces.values())).shape
-        if n < 4 or not q:
-            return math.inf, math.inf
-        summ = summarize(q)
-        es = [min(v["ess_bulk"], v["ess_tail"]) if v["ess_tail"] == v["ess_tail"] else v["ess_bulk"]
-              for v in summ.values()]
-        es = [e for e in es if e == e and e > 0]
-        rh = max(v["rhat"] for v in summ.values())
-        return (m * n / min(es) if es else math.inf), rh
 
     def advance(self, state, n_burn, n_keep):
         """Continue a chain: ``n_burn`` discarded steps, then ``n_keep`` states every ``thin`` steps.
@@ -961,7 +988,8 @@ class UniformSampler(ChainSampler):
             rows = np.r_[np.arange(0, D, TABLE_BLOCK_ROWS[self.coordinates_used]), D].astype(np.int64)
             first = np.searchsorted(bz, np.arange(D + 1)).astype(np.int64)
             rtab = H.row_tables(mask, ul, ur, coef, shear, self.row_moves_used())
-            self._tables = (H.response_tables(mask, ul, ur, coef, shear) + (rtab,), (rows, first, bz, bi))
+            self._tables = (H.response_tables(mask, ul, ur, coef, shear) + (rtab,),
+                            (rows, first, bz, bi, TABLE_NEAR_ROWS[self.coordinates_used]))
         tables, blocks = self._tables
         u = state.get("u")
         if u is None:
