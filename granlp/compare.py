@@ -55,10 +55,10 @@ __all__ = ["compare", "write_report", "default_options", "describe_problem", "ch
 DEFAULT_COUNTS = {"sequential": 5000, "exact": 1000, "lp-vertex": 200, "uniform": 2000, "qmodel": 5000}
 #: The ``--quick`` piling and ensemble sizes.
 QUICK = {"width": 15, "depth": 100, "mu": 0.4,
-         "counts": {"sequential": 2000, "exact": 300, "lp-vertex": 40, "uniform": 400, "qmodel": 2000}}
+         "counts": {"sequential": 2000, "exact": 300, "lp-vertex": 40, "uniform": 1000, "qmodel": 2000}}
 #: The paper's piling (``--size paper``): 15 x 1000 at mu = 0.4, every sampler.
 PAPER = {"width": 15, "depth": 1000, "mu": 0.4,
-         "counts": {"sequential": 5000, "exact": 500, "lp-vertex": 200, "uniform": 400, "qmodel": 2000}}
+         "counts": {"sequential": 5000, "exact": 500, "lp-vertex": 200, "uniform": 1000, "qmodel": 2000}}
 #: The presets of ``granlp compare --size``: piling and counts (``default``: the
 #: piling given on the command line, 15 x 100 unless said).
 SIZES = {"quick": QUICK, "default": {"counts": DEFAULT_COUNTS}, "paper": PAPER}
@@ -77,28 +77,27 @@ _METHODS = ("Errors: delete-one-group jackknife over networks (20 groups).  alph
             "(core-seconds; one process unless --workers), verification by the shared checker included.")
 
 
-def default_options(problem, quick=False):
+def default_options(problem):
     """Sampler options used by :func:`compare` when none are given.
 
-    The uniform chains store a network every 25 sweeps after a burn-in of 1000
-    sweeps (``quick``: 5 and 200), a sweep being one hit-and-run step per bead.
-    Whether that converged is reported (R-hat, ESS).
+    The uniform chains measure their own burn-in and thinning (``thin=None``, a
+    pilot run: :meth:`granlp.samplers.uniform.UniformSampler.prepare`), so that the
+    stored networks are nearly independent; every preset stores at least 1000 of
+    them, about what the R-hat test at 1.01 needs to pass on independent draws
+    (:func:`granlp.diagnostics.rhat_noise_floor`).  Whether that converged is
+    reported (R-hat, ESS).
 
     Parameters
     ----------
     problem : Problem
-        The piling (its number of beads sets the sweep).
-    quick : bool
-        The shorter chains of ``granlp compare --quick``.
+        The piling (the schedule is measured on it, the same rule for every piling).
 
     Returns
     -------
     dict
         Sampler name -> keyword arguments of its constructor.
     """
-    n = problem.n_beads
-    thin, burn = (5, 200) if quick else (25, 1000)
-    return {"uniform": {"chains": 4, "thin": thin * n, "burn_in": burn * n}}
+    return {"uniform": {"chains": 4, "thin": None}}
 
 
 def describe_problem(problem):
@@ -259,7 +258,7 @@ def _run_one(sampler, n, ss, obs, progress, workers, checkpoint):
     return res, time.perf_counter() - t0, cpu, list(caught)
 
 
-def compare(problem, counts=None, seed=0, options=None, progress=False, quick=False, command=None, workers=1,
+def compare(problem, counts=None, seed=0, options=None, progress=False, command=None, workers=1,
             checkpoint_dir=None):
     """Run each sampler on ``problem`` and accumulate the comparison observables.
 
@@ -281,8 +280,6 @@ def compare(problem, counts=None, seed=0, options=None, progress=False, quick=Fa
     progress : bool
         A progress bar per sampler (on standard error), shown only for a sampler
         that runs longer than :data:`PROGRESS_DELAY` seconds.
-    quick : bool
-        Use the quick default options (shorter uniform chains).
     command : str, optional
         The command line recorded in the provenance (default: this process's).
     workers : int
@@ -309,7 +306,7 @@ def compare(problem, counts=None, seed=0, options=None, progress=False, quick=Fa
     ['sequential', 'qmodel']
     """
     counts = dict(DEFAULT_COUNTS if counts is None else counts)
-    options = default_options(problem, quick) if options is None else options
+    options = default_options(problem) if options is None else options
     order = list(DEFAULT_COUNTS) + [name for name in counts if name not in DEFAULT_COUNTS]
     children = np.random.SeedSequence(seed).spawn(len(order))
     seeds = [children[order.index(name)] for name in counts]

@@ -10,6 +10,7 @@ from granlp.diagnostics import ConvergenceWarning, chain_verdict, convergence_ve
 from granlp.ensemble import load_result, run_ensemble
 from granlp.observables import ChargeDistribution, StressField
 from granlp.samplers import ChainSampler, IndependentSampler
+from granlp.samplers.uniform import PILOT_TAUS
 
 
 def _sampler(**kw):
@@ -159,7 +160,7 @@ def test_adaptive_burn_in_and_thin_from_the_measured_autocorrelation():
     assert t["passed"] and t["pilot_rhat"] < 1.5
     assert t["thin"] == s.thin and t["thin"] % N == 0 and t["thin"] >= N * t["tau_sweeps"]
     assert t["burn_in"] == s.burn_in == t["pilot_sweeps"] * N
-    assert t["pilot_sweeps"] // 2 >= 10 * t["tau_sweeps"]
+    assert t["pilot_sweeps"] // 2 >= PILOT_TAUS * t["tau_sweeps"]
     assert nets.info["thin"] is None and s.options()["burn_in"] is None
     assert nets.effort["step"][0] == t["burn_in"] + t["thin"]
     # thinning by the autocorrelation time: the stored networks are nearly independent
@@ -171,6 +172,11 @@ def test_adaptive_burn_in_and_thin_from_the_measured_autocorrelation():
     res = _quiet(run_ensemble, fresh, {"f": ChargeDistribution()}, 40, seed=2, workers=1, chunk_size=5, progress=False)
     assert np.array_equal(res["f"].state["counts"].sum(axis=0), ref.state["counts"].sum(axis=0))
     assert res.diagnostics["tuned"] == t
+    # and on two worker processes, the pilot's chains included
+    two = _sampler(thin=None, burn_in=None, refresh=None)
+    res2 = _quiet(run_ensemble, two, {"f": ChargeDistribution()}, 40, seed=2, workers=2, chunk_size=5, progress=False)
+    assert np.array_equal(res2["f"].state["counts"].sum(axis=0), ref.state["counts"].sum(axis=0))
+    assert res2.diagnostics["tuned"] == t
 
 
 def test_adaptive_pilot_is_at_least_the_given_burn_in():
@@ -206,7 +212,7 @@ def test_pilot_test_passes_stationary_chains_and_stops_a_displaced_one():
     # least 95 % of pilots; one chain displaced by 3 standard deviations (stuck
     # elsewhere, or its start not forgotten) lowers the ESS, so the measured tau grows
     # and the half is too short for PILOT_TAUS of them, or R-hat is above its limit
-    from granlp.samplers.uniform import PILOT_TAUS, pilot_test
+    from granlp.samplers.uniform import pilot_test
 
     rng = np.random.default_rng(5)
     rho = 12 / 14

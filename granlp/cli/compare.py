@@ -60,7 +60,7 @@ def cmd_compare(args):
         counts = {k: max(2, int(round(n * v["scale"]))) for k, n in counts.items()}
     problem = problem_from_args(args, defaults=defaults)
     ckpt = os.path.join(args.out, "checkpoints") if args.resume else None
-    result = compare(problem, counts=counts, seed=v["seed"], progress=args.progress, quick=size == "quick",
+    result = compare(problem, counts=counts, seed=v["seed"], progress=args.progress,
                      workers=v["workers"], checkpoint_dir=ckpt)
     path = write_report(result, args.out)
     print(result.table())

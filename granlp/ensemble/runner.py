@@ -23,7 +23,10 @@ Design
 - **Chains.**  A chain sampler (:class:`granlp.samplers.ChainSampler`, e.g. the
   uniform sampler) runs the same ``chains`` chains as its own ``run(count, seed)``:
   chain ``c`` from child ``c`` of the root, ``ceil(count / chains)`` stored
-  networks each, the first ``count`` in chain order.  Each chain is cut into
+  networks each, the first ``count`` in chain order.  A tuning run of all chains
+  together (the uniform sampler's adaptive pilot,
+  :meth:`~granlp.samplers.uniform.UniformSampler.prepare`) comes first, each of its
+  rounds one task per chain on the executor.  Each chain is then cut into
   segments (about ``chunk_size`` stored networks; the burn-in is cut too) at the
   steps where its kernel recomputes the forces anyway
   (:meth:`~granlp.samplers.uniform.UniformSampler.schedule`); a chunk is one
@@ -411,6 +414,26 @@ def _chunking(sampler, count, templates, chunk_size):
     return count, chunk_size
 
 
+def _pool(plan, executor, workers):
+    """``(own pool or None, executor or None, workers)``: a local pool when more than one worker and chunk can run."""
+    own_pool, ex = None, _as_executor(executor)
+    nworkers = workers if workers is not None else (getattr(ex, "_max_workers", None) or os.cpu_count() or 1)
+    if ex is None and (workers or os.cpu_count() or 1) > 1 and plan.width() > 1:
+        own_pool = ex = ProcessPoolExecutor(max_workers=workers or os.cpu_count())
+    return own_pool, ex, nworkers
+
+
+def _prepare(plan, ex, own_pool, book):
+    """The plan's tuning on the executor (a chain sampler's pilot), then ``book()``; the pool is shut on failure."""
+    try:
+        plan.prepare(ex)
+        return book()
+    except BaseException:
+        if own_pool is not None:
+            own_pool.shutdown(wait=False, cancel_futures=True)
+        raise
+
+
 def run_ensemble(sampler, observables, count, seed=None, *, executor=None, workers=None, chunk_size=None,
                  checkpoint=None, checkpoint_every=60.0, resume=False, progress=True, max_in_flight=None,
                  batch=16, _stop_after=None):
@@ -482,13 +505,10 @@ def run_ensemble(sampler, observables, count, seed=None, *, executor=None, worke
     signature = run_signature(sampler, templates, count, seed_rec, chunk_size)
     plan = (_ChainPlan if sampler.kind == "chain" else _DrawPlan)(sampler, templates, count, chunk_size, root, batch,
                                                                   progress)
-    book = _Book(signature, templates, plan, state, checkpoint)
+    own_pool, ex, nworkers = _pool(plan, executor, workers)
+    book = _prepare(plan, ex, own_pool, lambda: _Book(signature, templates, plan, state, checkpoint))
     bar = progress_bar(progress, total=plan.total, initial=book.done_amount(), unit=plan.unit,
                        desc=f"{sampler.name} ensemble", smoothing=0.05)
-    own_pool, ex = None, _as_executor(executor)
-    nworkers = workers if workers is not None else (getattr(ex, "_max_workers", None) or os.cpu_count() or 1)
-    if ex is None and (workers or os.cpu_count() or 1) > 1 and plan.parallel(book) > 1:
-        own_pool = ex = ProcessPoolExecutor(max_workers=workers or os.cpu_count())
     limit = 1 if ex is None else (max_in_flight or max(2 * int(nworkers), 2))
     run_on = _InlineExecutor() if ex is None else ex
     last_ck, finished, inflight = time.monotonic(), 0, {}
@@ -610,6 +630,13 @@ class _DrawPlan:
         self.total = count
         self.n_chunks = len(self.chunks)
 
+    def width(self):
+        """Chunks that can run at once, at most."""
+        return self.n_chunks
+
+    def prepare(self, executor=None):
+        """Nothing to tune for independent draws."""
+
     def parallel(self, book):
         return len([c for c in self.chunks if c[0] >= book.merged and c[0] not in book.pending])
 
@@ -656,12 +683,24 @@ class _ChainPlan:
         m = sampler.chains
         self.per = -(-count // m)
         self.count = count
-        _, kids = sampler.chain_seeds(root)
+        _, self.kids = sampler.chain_seeds(root)
+        self.progress = progress
+        self.chunk_size = chunk_size
+        self.plan = None
+
+    def width(self):
+        """Chunks that can run at once, at most: one per chain."""
+        return self.sampler.chains
+
+    def prepare(self, executor=None):
+        """Run the sampler's tuning (the adaptive pilot, all chains together, before the segments) and plan them."""
+        sampler, m, kids = self.sampler, self.sampler.chains, self.kids
         step = 0
-        if getattr(sampler, "adaptive", False):  # a pilot of all chains together, here, before the segments
+        if getattr(sampler, "adaptive", False):
             kids = [sampler.start_chain(ss) for ss in kids]
-            sampler.prepare(kids, progress=progress)
+            sampler.prepare(kids, progress=self.progress, executor=executor)
             step = kids[0]["step"]
+        chunk_size = self.chunk_size
         self.plan = sampler.schedule(step, self.per, pieces=-(-self.per // chunk_size))
         self.sweep = max(sampler.problem.n_beads, 1)
         self.total = m * sum(nb + nk * sampler.thin for nb, nk in self.plan) / self.sweep

@@ -835,43 +835,31 @@ def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
     """One sweep of exact coordinate moves over a regular cyclic slab, row by row; returns the stuck moves.
 
     ``blocks = (rows, first, bz, bi, near)``: the beads of row ``r`` are ``(bz[j], bi[j])``
-    for ``first[r] <= j < first[r+1]``; the rows are visited top to bottom, each with
-    as many coordinate moves as it has beads, each on one of its beads drawn
-    uniformly, each on the exact chord of the line in the whole polytope.  After
-    every group of rows ``rows[k] .. rows[k+1] - 1`` the network is recomputed from
-    ``u`` from the group down (:func:`forward_sheared`), exact again.
+    for ``first[r] <= j < first[r+1]``; each row gets as many moves as it has beads,
+    each on one of its beads drawn uniformly, on the exact chord of the line in the
+    whole polytope; after each group of rows ``rows[k] .. rows[k+1] - 1`` the network
+    is recomputed from ``u`` from the group down (:func:`forward_sheared`).
 
-    Within a group the forces are not updated move by move.  A move's change of the
-    law values ``S`` is added at once to the ``near`` rows from its own (its *near
-    field*, a contiguous slice of the table per row); deeper, the moves are logged
-    (row, column, ``t``) and a bead's law values are brought up to date (the logged
-    moves applied from the table, :func:`_sync_bead`) only when a move needs them
-    exactly.  Moves come row by row, so the logged moves a bead of row ``z`` lacks
-    are a prefix of the log: those of the rows ``<= z - near`` (``lend``), all at
-    least ``near`` rows above it.
+    A move's change of the law values ``S`` is added at once to the ``near`` rows
+    from its own (a contiguous slice of the table per row, :func:`_near_update`);
+    deeper, moves are logged (row, column, ``t``) and a bead is brought up to date
+    (:func:`_sync_bead`) only when a move needs it exactly.  Moves come row by row,
+    so the logged moves a bead of row ``z`` lacks are a prefix of the log (the rows
+    ``<= z - near``, ``lend``), all at least ``near`` rows above it.  A move walks
+    the rows of its cone keeping the chord so far, ``T = max(-tmin, tmax)``; a bead
+    whose smallest law value, less what the moves it lacks can have taken off (their
+    ``sum |t|``, from the running sums ``cts``, times ``tail[max(z - r, near)]``),
+    is at least ``T`` times its largest response (``bead``) cannot shorten the
+    chord (the skip test of :func:`_bead_bounds`); a row is passed over when the same
+    holds for its smallest values and ``tail[z - z0]``, and the walk stops where the
+    suffix minimum ``smin`` (at the start of the group, less what all the group's
+    moves can have taken off) is at least ``T tail[z - z0]``.  So the chord is the
+    one the law-by-law walk of the whole cone gives (:mod:`granlp.samplers.uniform`,
+    "Engines of the coordinate moves"); ``t`` is drawn on it by :func:`chord_point` (``move =
+    (shear, overrelax)``).  With ``near = 0`` every move is logged.
 
-    A move at ``(z0, i0)`` walks the rows ``z >= z0`` of its cone, keeping the chord
-    ``[tmin, tmax]`` found so far and ``T = max(-tmin, tmax)``.  A bead whose
-    smallest law value when last exact, minus what the logged moves it lacks can
-    have taken off (the sum of their ``|t|``, from the running sums ``cts``, times
-    ``tail[max(z - r, near)]``, ``r`` the row being moved), is at least ``T`` times
-    the largest change of its laws under a unit move (``bead``), cannot shorten the
-    chord: each of its laws ``g0 + t g1`` has ``g0 >= |g1| T``, the skip test of
-    :func:`_bead_bounds`.  A row is passed over in one comparison when the same holds
-    with the row's smallest values and ``tail[z - z0]``; otherwise its beads are
-    tested one by one, and the others brought up to date and bounded law by law.  So
-    the chord is the one the law-by-law walk of the whole cone gives.  ``t`` is then
-    drawn on it as in :func:`coordinate_step` (:func:`chord_point`, ``move = (shear,
-    overrelax)``, ``shear`` as in :func:`forward_sheared`).  The walk stops at the
-    first row ``z`` below which no law can shorten the chord: ``smin[z]``, the
-    smallest law value of the rows ``z`` and below at the start of the group, minus
-    what all the group's moves can have taken off, is at least ``T tail[z - z0]``.
-    With ``near = 0`` every move is logged.
-
-    ``u`` is the state, ``f = (p, q1, q2, s1, s2)`` its network (exact on entry
-    and on exit); ``work = (S, mbead, mrow, tbead, trow, abead, lz, li, lt, smin, cts,
-    lend)``, with ``S, mbead, mrow`` those of ``f`` on entry (:func:`law_slacks`) and
-    ``smin`` their suffix minima (:func:`suffix_min`) (:func:`table_start`).
+    ``u`` is the state, ``f = (p, q1, q2, s1, s2)`` its network (exact on entry and
+    on exit); ``work`` as made by :func:`table_start`.
     """
     mask, ul, ur, cyclic, lid, w = grid
     G, tail, gbead, rtab = tables

@@ -425,7 +425,7 @@ class ChainSampler(Sampler):
         steps = step0 + self.thin * (1 + np.arange(n_keep))
         return x, self.networks(x, np.full(n_keep, chain), steps)
 
-    def prepare(self, states, progress=False):
+    def prepare(self, states, progress=False, executor=None):
         """Tune the chains before they store anything (e.g. an adaptive burn-in); default: nothing.
 
         Parameters
@@ -433,6 +433,8 @@ class ChainSampler(Sampler):
         states : list of dict
             The fresh chains, advanced in place.
         progress : bool
+        executor : concurrent.futures.Executor, optional
+            Where the chains may run, one task per chain (the result does not depend on it).
 
         Returns
         -------

@@ -223,7 +223,7 @@ storing anything, the chains run a pilot, one state stored per sweep, in rounds 
 double its length, until the second half of the pilot has R-hat at most 1.05, or
 within what stationary chains of its autocorrelation show by chance
 (:func:`granlp.diagnostics.rhat_noise_limits`), and is
-at least 10 integrated autocorrelation times ``tau`` long (``tau`` in sweeps, from
+at least 20 integrated autocorrelation times ``tau`` long (``tau`` in sweeps, from
 the smaller of the bulk and tail ESS of each diagnosed quantity, the largest over
 the quantities).  The pilot is the burn-in; the thinning is ``ceil(tau)`` sweeps, so
 that the stored networks are nearly independent (ESS close to their number).
@@ -288,7 +288,8 @@ from .base import ChainSampler
 __all__ = ["UniformSampler", "ConvergenceWarning", "frictionless_p", "halfspaces", "free_parameters",
            "DIRECTIONS", "STARTS", "ENGINES", "COORDINATES", "ROW_MOVES", "DEFAULT_F_BINS", "DEFAULT_COMPENSATION",
            "TABLE_BLOCK_ROWS", "TABLE_NEAR_ROWS", "DEFAULT_OVERRELAX", "FITTED_OVERRELAX",
-           "PILOT_RHAT", "PILOT_TAUS", "PILOT_ALARM", "MAX_PILOT_SWEEPS", "pilot_test"]
+           "PILOT_RHAT", "PILOT_TAUS", "PILOT_ALARM", "MAX_PILOT_SWEEPS", "pilot_test",
+           "pilot_round"]
 
 #: Starting-point strategies (module docstring, "Start").
 STARTS = ("auto", "builder", "centre", "lp")
@@ -420,9 +421,19 @@ MAX_PILOT_SWEEPS = 4000
 #: probability ``PILOT_ALARM``), and that half at least ``PILOT_TAUS`` integrated
 #: autocorrelation times long.
 PILOT_RHAT = 1.05
-PILOT_TAUS = 10
+PILOT_TAUS = 20
 #: Probability that stationary chains fail the pilot's R-hat test, all quantities together.
 PILOT_ALARM = 0.01
+
+
+def pilot_round(sampler, state, sweeps):
+    """Advance one chain of a pilot by ``sweeps`` sweeps: ``(state, traces of every sweep's network)``.
+
+    The state is advanced in place and returned (a worker process returns its copy).
+    """
+    x = sampler.advance(state, 0, sweeps)
+    nets = sampler.networks(x, np.zeros(len(x), dtype=int), np.zeros(len(x), dtype=int), verify=False)
+    return state, sampler.traces(nets)
 
 
 def pilot_test(traces):
@@ -874,7 +885,7 @@ class UniformSampler(ChainSampler):
             T0 = T1
         return out
 
-    def prepare(self, states, progress=False):
+    def prepare(self, states, progress=False, executor=None):
         """Adaptive burn-in and thinning: a pilot run of the fresh chains ``states``.
 
         Does nothing unless ``thin`` is None (measured, the default).  The chains run in
@@ -897,6 +908,9 @@ class UniformSampler(ChainSampler):
             The chains (:meth:`start_chain`), advanced in place.
         progress : bool
             Progress bar in sweeps.
+        executor : concurrent.futures.Executor, optional
+            Runs each chain's part of a round as one task (:func:`pilot_round`);
+            the chains and the result are those of a run without it.
 
         Returns
         -------
@@ -916,13 +930,20 @@ class UniformSampler(ChainSampler):
         total, add = 0, -(-20 * N // block) * block
         thin = N
         self.thin, self.burn_in = N, 0
+        if executor is not None:
+            self.advance(states[0], 0, 0)  # the fitted coordinates and the tables, once, before the tasks copy them
         bar = progress_bar(progress, desc=f"{self.name} chains (pilot)", unit="sweep")
         try:
             while True:
-                for st, h in zip(states, hist):
-                    x = self.advance(st, 0, add // N)
-                    nets = self.networks(x, np.zeros(len(x), dtype=int), np.zeros(len(x), dtype=int), verify=False)
-                    for k, v in self.traces(nets).items():
+                if executor is None:
+                    done = (pilot_round(self, st, add // N) for st in states)
+                else:
+                    done = [f.result() for f in [executor.submit(pilot_round, self, st, add // N) for st in states]]
+                for st, h, (new, tr) in zip(states, hist, done):
+                    if new is not st:
+                        st.clear()
+                        st.update(new)
+                    for k, v in tr.items():
                         h.setdefault(k, []).append(v)
                     if bar is not None:
                         bar.update(add / N)
