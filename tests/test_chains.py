@@ -155,7 +155,8 @@ def test_cli_prints_one_verdict_line(tmp_path, capsys):
 def test_adaptive_burn_in_and_thin_from_the_measured_autocorrelation():
     s = _sampler(thin=None, burn_in=None, refresh=None)  # the default: measured
     N = s.problem.n_beads
-    nets = _quiet(s.run, 40, seed=2)
+    n = 200  # enough networks for the ESS to be measured to about 20 %
+    nets = _quiet(s.run, n, seed=2)
     t = s.diagnostics["tuned"]
     assert t["passed"] and t["pilot_rhat"] < 1.5
     assert t["thin"] == s.thin and t["thin"] % N == 0 and t["thin"] >= N * t["tau_sweeps"]
@@ -164,17 +165,17 @@ def test_adaptive_burn_in_and_thin_from_the_measured_autocorrelation():
     assert nets.info["thin"] is None and s.options()["burn_in"] is None
     assert nets.effort["step"][0] == t["burn_in"] + t["thin"]
     # thinning by the autocorrelation time: the stored networks are nearly independent
-    assert s.diagnostics["min_ess_bulk"] > 0.4 * 40
+    assert s.diagnostics["min_ess_bulk"] > 0.4 * n
     # the ensemble runs the same pilot and then the same chains
     ref = ChargeDistribution()
     ref.accumulate(nets)
     fresh = _sampler(thin=None, burn_in=None, refresh=None)
-    res = _quiet(run_ensemble, fresh, {"f": ChargeDistribution()}, 40, seed=2, workers=1, chunk_size=5, progress=False)
+    res = _quiet(run_ensemble, fresh, {"f": ChargeDistribution()}, n, seed=2, workers=1, chunk_size=25, progress=False)
     assert np.array_equal(res["f"].state["counts"].sum(axis=0), ref.state["counts"].sum(axis=0))
     assert res.diagnostics["tuned"] == t
     # and on two worker processes, the pilot's chains included
     two = _sampler(thin=None, burn_in=None, refresh=None)
-    res2 = _quiet(run_ensemble, two, {"f": ChargeDistribution()}, 40, seed=2, workers=2, chunk_size=5, progress=False)
+    res2 = _quiet(run_ensemble, two, {"f": ChargeDistribution()}, n, seed=2, workers=2, chunk_size=25, progress=False)
     assert np.array_equal(res2["f"].state["counts"].sum(axis=0), ref.state["counts"].sum(axis=0))
     assert res2.diagnostics["tuned"] == t
 
