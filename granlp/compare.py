@@ -90,7 +90,8 @@ def default_options(problem):
     Parameters
     ----------
     problem : Problem
-        The piling (the schedule is measured on it, the same rule for every piling).
+        The piling (the options are the same for every piling: the chains measure
+        their schedule on it when they run).
 
     Returns
     -------

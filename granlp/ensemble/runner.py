@@ -414,24 +414,28 @@ def _chunking(sampler, count, templates, chunk_size):
     return count, chunk_size
 
 
-def _pool(plan, executor, workers):
-    """``(own pool or None, executor or None, workers)``: a local pool when more than one worker and chunk can run."""
-    own_pool, ex = None, _as_executor(executor)
+def _start(plan, executor, workers, make_book):
+    """Executor, tuning and book of a run: ``(own pool or None, executor or None, workers, book)``.
+
+    A local pool is made when none is given, more than one worker is allowed and more
+    than one task can run at once: for the plan's tuning (a chain sampler's pilot, one
+    task per chain) before it, otherwise for the chunks left once the book is open
+    (none when a resumed run has one chunk left).  The pool is shut if this fails.
+    """
+    ex = _as_executor(executor)
     nworkers = workers if workers is not None else (getattr(ex, "_max_workers", None) or os.cpu_count() or 1)
-    if ex is None and (workers or os.cpu_count() or 1) > 1 and plan.width() > 1:
-        own_pool = ex = ProcessPoolExecutor(max_workers=workers or os.cpu_count())
-    return own_pool, ex, nworkers
-
-
-def _prepare(plan, ex, own_pool, book):
-    """The plan's tuning on the executor (a chain sampler's pilot), then ``book()``; the pool is shut on failure."""
+    many = ex is None and (workers or os.cpu_count() or 1) > 1
+    own_pool = ProcessPoolExecutor(max_workers=workers or os.cpu_count()) if many and plan.tuning_width() > 1 else None
     try:
-        plan.prepare(ex)
-        return book()
+        plan.prepare(own_pool or ex)
+        book = make_book()
+        if many and own_pool is None and plan.parallel(book) > 1:
+            own_pool = ProcessPoolExecutor(max_workers=workers or os.cpu_count())
     except BaseException:
         if own_pool is not None:
             own_pool.shutdown(wait=False, cancel_futures=True)
         raise
+    return own_pool, own_pool or ex, nworkers, book
 
 
 def run_ensemble(sampler, observables, count, seed=None, *, executor=None, workers=None, chunk_size=None,
@@ -505,8 +509,8 @@ def run_ensemble(sampler, observables, count, seed=None, *, executor=None, worke
     signature = run_signature(sampler, templates, count, seed_rec, chunk_size)
     plan = (_ChainPlan if sampler.kind == "chain" else _DrawPlan)(sampler, templates, count, chunk_size, root, batch,
                                                                   progress)
-    own_pool, ex, nworkers = _pool(plan, executor, workers)
-    book = _prepare(plan, ex, own_pool, lambda: _Book(signature, templates, plan, state, checkpoint))
+    own_pool, ex, nworkers, book = _start(plan, executor, workers,
+                                          lambda: _Book(signature, templates, plan, state, checkpoint))
     bar = progress_bar(progress, total=plan.total, initial=book.done_amount(), unit=plan.unit,
                        desc=f"{sampler.name} ensemble", smoothing=0.05)
     limit = 1 if ex is None else (max_in_flight or max(2 * int(nworkers), 2))
@@ -630,9 +634,9 @@ class _DrawPlan:
         self.total = count
         self.n_chunks = len(self.chunks)
 
-    def width(self):
-        """Chunks that can run at once, at most."""
-        return self.n_chunks
+    def tuning_width(self):
+        """Tasks the tuning runs at once: none for independent draws."""
+        return 0
 
     def prepare(self, executor=None):
         """Nothing to tune for independent draws."""
@@ -688,9 +692,9 @@ class _ChainPlan:
         self.chunk_size = chunk_size
         self.plan = None
 
-    def width(self):
-        """Chunks that can run at once, at most: one per chain."""
-        return self.sampler.chains
+    def tuning_width(self):
+        """Tasks the tuning runs at once: one per chain for an adaptive pilot, else none."""
+        return self.sampler.chains if getattr(self.sampler, "adaptive", False) else 0
 
     def prepare(self, executor=None):
         """Run the sampler's tuning (the adaptive pilot, all chains together, before the segments) and plan them."""
