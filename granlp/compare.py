@@ -47,6 +47,7 @@ from .ensemble import run_ensemble
 from .observables import ChargeDistribution, CollectionProfile, ContactStatus, StressField
 from .samplers import get_sampler
 from .samplers.base import PROGRESS_DELAY  # the delay of run_ensemble's progress bars
+from .validation import check_int
 
 __all__ = ["compare", "write_report", "default_options", "describe_problem", "chain_verdict",
            "ComparisonResult", "QUICK", "PAPER", "SIZES", "DEFAULT_COUNTS", "RHAT_CONVERGED"]
@@ -74,7 +75,7 @@ _METHODS = ("Errors: delete-one-group jackknife over networks (20 groups).  alph
             "in the bin of f.  K = <sxx>/<szz> of the mean stress of eq. (15).  All over the bottom half "
             "of the piling.  The q-model is scalar (no horizontal forces): K and contact statuses do not "
             "apply.  s/network: wall-clock seconds per network times the worker processes "
-            "(core-seconds; one process unless --workers), verification by the shared checker included.")
+            "(core-seconds), verification by the shared checker included.")
 
 
 def default_options(problem):
@@ -259,7 +260,7 @@ def _run_one(sampler, n, ss, obs, progress, workers, checkpoint):
     return res, time.perf_counter() - t0, cpu, list(caught)
 
 
-def compare(problem, counts=None, seed=0, options=None, progress=False, command=None, workers=1,
+def compare(problem, counts=None, seed=0, options=None, progress=False, command=None, workers=None,
             checkpoint_dir=None):
     """Run each sampler on ``problem`` and accumulate the comparison observables.
 
@@ -283,9 +284,9 @@ def compare(problem, counts=None, seed=0, options=None, progress=False, command=
         that runs longer than :data:`PROGRESS_DELAY` seconds.
     command : str, optional
         The command line recorded in the provenance (default: this process's).
-    workers : int
-        Processes per sampler (:func:`granlp.run_ensemble`); the networks and every
-        figure of the result are the same for any number.
+    workers : int, optional
+        Processes per sampler (:func:`granlp.run_ensemble`; default: all cores); the
+        networks and every figure of the result are the same for any number.
     checkpoint_dir : str or os.PathLike, optional
         Folder of one checkpoint per sampler (``<name>.ckpt``): each sampler's run
         saves its progress there and a later call with the same arguments resumes
@@ -307,6 +308,7 @@ def compare(problem, counts=None, seed=0, options=None, progress=False, command=
     ['sequential', 'qmodel']
     """
     counts = dict(DEFAULT_COUNTS if counts is None else counts)
+    workers = check_int("workers", workers, 1, allow_none=True) or os.cpu_count() or 1
     options = default_options(problem) if options is None else options
     order = list(DEFAULT_COUNTS) + [name for name in counts if name not in DEFAULT_COUNTS]
     children = np.random.SeedSequence(seed).spawn(len(order))

@@ -41,19 +41,20 @@ def test_compare_cli(tmp_path, capsys):
 
 def test_compare_resumes_from_its_checkpoints(tmp_path):
     """With a checkpoint folder each sampler saves its run; the same call again
-    resumes (nothing left to draw) and gives the same table.  (That the networks do
-    not depend on the number of worker processes is run_ensemble's own test.)"""
+    resumes (nothing left to draw) and gives the same table; a sampler's row is the
+    same alone and with two worker processes."""
     pb = gl.Problem.create(gl.slab(8, 20), 0.3)
     counts = {"sequential": 30, "qmodel": 30}
     strip = lambda rows: [{k: v for k, v in r.items() if k != "s/network"} for r in rows]  # noqa: E731
-    plain = compare(pb, counts=counts, seed=5)
-    first = compare(pb, counts=counts, seed=5, checkpoint_dir=tmp_path / "ckpt")
+    plain = compare(pb, counts=counts, seed=5, workers=1)
+    first = compare(pb, counts=counts, seed=5, workers=1, checkpoint_dir=tmp_path / "ckpt")
     assert sorted(p.name for p in (tmp_path / "ckpt").iterdir()) == ["qmodel.ckpt", "sequential.ckpt"]
-    again = compare(pb, counts=counts, seed=5, checkpoint_dir=tmp_path / "ckpt")
+    again = compare(pb, counts=counts, seed=5, workers=1, checkpoint_dir=tmp_path / "ckpt")
     assert strip(first.rows) == strip(plain.rows) == strip(again.rows)
     assert [r["networks"] for r in again.provenance["samplers"]] == [30, 30]
-    # a sampler's stream does not depend on the others run with it
-    alone = compare(pb, counts={"qmodel": 30}, seed=5)
+    # a sampler's stream depends neither on the others run with it nor on the workers
+    alone = compare(pb, counts={"qmodel": 30}, seed=5, workers=2)
+    assert alone.provenance["samplers"][0]["workers"] == 2
     assert strip(alone.rows) == strip(plain.rows)[1:]
 
 

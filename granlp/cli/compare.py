@@ -12,7 +12,8 @@ __all__ = ["register", "cmd_compare", "COMPARE"]
 COMPARE = (
     Option("scale", float, 1.0, "multiply every sampler's ensemble size", low=0.0, high=1000.0, low_open=True),
     Option("seed", int, 0, "root seed of every sampler's networks (recorded in the report)", low=0),
-    Option("workers", int, 1, "processes per sampler (the networks and results do not depend on it)", low=1),
+    Option("workers", int, None, "processes per sampler (the networks and results do not depend on it)",
+           unit="processes", low=1, none="all cores"),
 )
 
 
