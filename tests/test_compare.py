@@ -1,6 +1,8 @@
 import re
 import warnings
 
+import pytest
+
 import granlp as gl
 from granlp.cli import main
 from granlp.compare import chain_verdict, compare, describe_problem, write_report
@@ -55,6 +57,9 @@ def test_compare_resumes_from_its_checkpoints(tmp_path):
     # a sampler's stream depends neither on the others run with it nor on the workers
     alone = compare(pb, counts={"qmodel": 30}, seed=5, workers=2)
     assert alone.provenance["samplers"][0]["workers"] == 2
+    for bad in (0, 1.5, "2"):
+        with pytest.raises(gl.InvalidParameterError, match="workers must be an integer >= 1"):
+            compare(pb, counts={"qmodel": 2}, workers=bad)
     assert strip(alone.rows) == strip(plain.rows)[1:]
 
 
