@@ -22,7 +22,7 @@ def test_contact_status_frictionless_and_builder():
 
 def test_compare_report(tmp_path):
     pb = gl.Problem.create(gl.slab(10, 40), 0.3)
-    res = compare(pb, counts={"sequential": 40, "qmodel": 40, "no-such": 3}, seed=2)
+    res = compare(pb, counts={"sequential": 40, "qmodel": 40, "no-such": 3}, seed=2, workers=1)
     assert [r["sampler"] for r in res.rows] == ["sequential", "qmodel"]
     assert any("no-such" in n for n in res.notes)
     path = write_report(res, tmp_path)
@@ -30,13 +30,14 @@ def test_compare_report(tmp_path):
     assert "| sequential | 40 |" in text and "pf.png" in text
     assert (tmp_path / "pf.png").stat().st_size > 5000 and (tmp_path / "report.html").exists()
     # the same seed gives the same table
-    again = compare(pb, counts={"sequential": 40, "qmodel": 40}, seed=2)
+    again = compare(pb, counts={"sequential": 40, "qmodel": 40}, seed=2, workers=1)
     strip = lambda rows: [{k: v for k, v in r.items() if k != "s/network"} for r in rows]  # noqa: E731
     assert strip(again.rows) == strip(res.rows)
 
 
 def test_compare_cli(tmp_path, capsys):
-    assert main(["compare", "--quick", "--samplers", "sequential", "qmodel", "--scale", "0.1", "--out", str(tmp_path)]) == 0
+    assert main(["compare", "--quick", "--samplers", "sequential", "qmodel", "--scale", "0.1", "--workers", "1",
+                 "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "| sequential | 200 |" in out and "| qmodel | 200 |" in out
 
@@ -80,7 +81,8 @@ def _tiny_uniform_compare():
     opts = {"uniform": {"chains": 2, "thin": 60, "burn_in": 60}}
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no raw warning line reaches the user
-        return compare(pb, counts={"sequential": 20, "uniform": 8}, seed=3, options=opts, command="granlp compare --test")
+        return compare(pb, counts={"sequential": 20, "uniform": 8}, seed=3, options=opts, command="granlp compare --test",
+                       workers=1)
 
 
 def test_compare_report_provenance_and_same_content(tmp_path):

@@ -33,7 +33,7 @@ pytestmark = pytest.mark.skipif(chromium is None or chromedriver is None,
 def report(tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
     res = compare(gl.Problem.create(gl.slab(6, 12), 0.4), counts={"sequential": 20, "qmodel": 20}, seed=1,
-                  command="granlp compare (browser test)")
+                  command="granlp compare (browser test)", workers=1)
     write_report(res, out)
     return out / "report.html", res
 
