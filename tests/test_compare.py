@@ -70,7 +70,7 @@ def test_compare_cli_sizes(tmp_path, capsys):
     assert SIZES["paper"] is PAPER and (PAPER["width"], PAPER["depth"], PAPER["mu"]) == (15, 1000, 0.4)
     out = tmp_path / "paper"
     assert main(["compare", "--size", "paper", "--samplers", "sequential", "--scale", "0.001", "--resume",
-                 "--no-progress", "--out", str(out)]) == 0
+                 "--workers", "1", "--no-progress", "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "| sequential | 5 |" in text
     assert "15 x 1000 slab" in (out / "report.md").read_text() and (out / "checkpoints" / "sequential.ckpt").exists()
