@@ -424,13 +424,14 @@ def _start(plan, executor, workers, make_book):
     """
     ex = _as_executor(executor)
     nworkers = workers if workers is not None else (getattr(ex, "_max_workers", None) or os.cpu_count() or 1)
-    many = ex is None and (workers or os.cpu_count() or 1) > 1
-    own_pool = ProcessPoolExecutor(max_workers=workers or os.cpu_count()) if many and plan.tuning_width() > 1 else None
+    local = workers or os.cpu_count() or 1  # processes of a local pool
+    many = ex is None and local > 1
+    own_pool = ProcessPoolExecutor(max_workers=local) if many and plan.tuning_width() > 1 else None
     try:
         plan.prepare(own_pool or ex)
         book = make_book()
         if many and own_pool is None and plan.parallel(book) > 1:
-            own_pool = ProcessPoolExecutor(max_workers=workers or os.cpu_count())
+            own_pool = ProcessPoolExecutor(max_workers=local)
     except BaseException:
         if own_pool is not None:
             own_pool.shutdown(wait=False, cancel_futures=True)
