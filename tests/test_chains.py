@@ -180,6 +180,63 @@ def test_adaptive_burn_in_and_thin_from_the_measured_autocorrelation():
     assert res2.diagnostics["tuned"] == t
 
 
+def test_resumed_ensemble_does_not_rerun_the_pilot(tmp_path, monkeypatch):
+    # the pilot's progress is in the checkpoint: a run interrupted in its pilot continues
+    # it after the last round it saved, a run interrupted later does not run it again,
+    # and both end with the networks, estimates and verdict of the uninterrupted run
+    import granlp.samplers.uniform as U
+
+    kw = dict(thin=None, burn_in=None, refresh=None)
+    real, calls, stop = U.pilot_round, [], [0]
+
+    def counted(*a):
+        calls.append(1)
+        if len(calls) == stop[0]:
+            raise KeyboardInterrupt("stopped in the pilot")
+        return real(*a)
+
+    monkeypatch.setattr(U, "pilot_round", counted)
+    run = dict(seed=4, workers=1, chunk_size=5, progress=False)
+    ref = _quiet(run_ensemble, _sampler(**kw), _obs(), 40, **run)
+    total = len(calls)
+    assert total >= 3 * 2  # chains 2, rounds >= 3
+    ck = tmp_path / "ck.pkl"
+
+    def same(res):
+        for name in ref.observables:
+            for k, v in ref[name].state.items():
+                assert np.array_equal(res[name].state[k], v, equal_nan=True), (name, k)
+        timing = {"seconds", "cpu_seconds", "steps_per_second", "min_ess_per_second"}
+        assert {k: v for k, v in res.diagnostics.items() if k not in timing} == \
+            {k: v for k, v in ref.diagnostics.items() if k not in timing}
+        assert res.diagnostics["tuned"] == ref.diagnostics["tuned"] and res.diagnostics["max_rhat"] > 0
+
+    # stopped in the third round: two rounds are saved and are not run again
+    calls.clear()
+    stop[0] = 2 * 2 + 1
+    with pytest.raises(KeyboardInterrupt):
+        _quiet(run_ensemble, _sampler(**kw), _obs(), 40, checkpoint=ck, checkpoint_every=0, **run)
+    part = load_result(ck)
+    assert part.count == 0 and not part.complete
+    other = tmp_path / "copy.pkl"
+    other.write_bytes(ck.read_bytes())
+    calls.clear()
+    stop[0] = 0
+    same(_quiet(run_ensemble, _sampler(**kw), _obs(), 40, checkpoint=ck, resume=True, **run))
+    assert len(calls) == total - 2 * 2
+    # stopped after two segments: no pilot round at all on resume, nor on resuming the finished run
+    ck.unlink()
+    with pytest.raises(KeyboardInterrupt):
+        _quiet(run_ensemble, _sampler(**kw), _obs(), 40, checkpoint=ck, checkpoint_every=3600, _stop_after=2, **run)
+    calls.clear()
+    same(_quiet(run_ensemble, _sampler(**kw), _obs(), 40, checkpoint=ck, resume=True, **run))
+    same(_quiet(run_ensemble, _sampler(**kw), _obs(), 40, checkpoint=ck, resume=True, **run))
+    assert calls == []
+    # the pilot continued in worker processes (they run the module's own pilot_round)
+    monkeypatch.undo()
+    same(_quiet(run_ensemble, _sampler(**kw), _obs(), 40, checkpoint=other, resume=True, **dict(run, workers=2)))
+
+
 def test_adaptive_pilot_is_at_least_the_given_burn_in():
     s = _sampler(thin=None, burn_in=6000, refresh=None)
     _quiet(s.run, 8, seed=2)

@@ -19,7 +19,11 @@ Design
   exception (``KeyboardInterrupt``, a worker's error), the merged state and the
   out-of-order results are written atomically (:mod:`granlp.ensemble.checkpoint`).
   ``resume=True`` reloads it, checks that it is the same run, and computes only the
-  missing chunks: the final result is identical to an uninterrupted run.
+  missing chunks: the final result is identical to an uninterrupted run.  A chain
+  sampler's tuning (the uniform sampler's pilot) is kept too: the checkpoint is
+  written during it (its chains and traces after a round, at most every
+  ``checkpoint_every`` seconds) and always when it ends, so a resume continues the
+  pilot after its last saved round, or does not run it again if it had finished.
 - **Chains.**  A chain sampler (:class:`granlp.samplers.ChainSampler`, e.g. the
   uniform sampler) runs the same ``chains`` chains as its own ``run(count, seed)``:
   chain ``c`` from child ``c`` of the root, ``ceil(count / chains)`` stored
@@ -508,10 +512,13 @@ def run_ensemble(sampler, observables, count, seed=None, *, executor=None, worke
     state, root = _open(checkpoint, resume, seed)
     seed_rec = {"entropy": int(root.entropy), "spawn_key": [int(x) for x in root.spawn_key]}
     signature = run_signature(sampler, templates, count, seed_rec, chunk_size)
+    _check_signature(state, signature, checkpoint)
     plan = (_ChainPlan if sampler.kind == "chain" else _DrawPlan)(sampler, templates, count, chunk_size, root, batch,
                                                                   progress)
+    t_start = time.perf_counter()
+    _tuning_checkpoints(plan, state, checkpoint, checkpoint_every, signature, templates, t_start)
     own_pool, ex, nworkers, book = _start(plan, executor, workers,
-                                          lambda: _Book(signature, templates, plan, state, checkpoint))
+                                          lambda: _Book(signature, templates, plan, state, checkpoint, t_start))
     bar = progress_bar(progress, total=plan.total, initial=book.done_amount(), unit=plan.unit,
                        desc=f"{sampler.name} ensemble", smoothing=0.05)
     limit = 1 if ex is None else (max_in_flight or max(2 * int(nworkers), 2))
@@ -557,6 +564,38 @@ def run_ensemble(sampler, observables, count, seed=None, *, executor=None, worke
     return res
 
 
+def _check_signature(state, signature, checkpoint):
+    """Refuse a checkpoint of another run (:class:`CheckpointError` naming the fields that differ)."""
+    if state is not None and state["signature"] != signature:
+        diff = [k for k in signature if signature[k] != state["signature"].get(k)]
+        raise CheckpointError(f"{checkpoint}: belongs to a different run (differs in {', '.join(diff)}); "
+                              "resume with the arguments of that run, or remove the file to start afresh")
+
+
+def _tuning_checkpoints(plan, state, path, every, signature, templates, t_start):
+    """Give the plan the tuning saved in ``state`` and, with a checkpoint, a writer of its progress.
+
+    The plan calls the writer (``plan.on_tuning``) as its tuning (a chain sampler's
+    pilot) advances: a checkpoint that holds no network yet, no more often than
+    ``every`` seconds, and always at the end of the tuning.  A checkpoint that already
+    holds segments is never overwritten by one of the tuning.
+    """
+    if state is not None:
+        plan.restore_tuning(state.get("chains"))
+    if path is None or (state is not None and (state["merged"] or state["pending"])):
+        return
+    elapsed0 = (state or {}).get("elapsed", 0.0)
+    last = [time.monotonic()]
+
+    def save(finished):
+        if finished or time.monotonic() - last[0] >= every:
+            acc = {name: o.empty_copy() for name, o in templates.items()}
+            save_checkpoint(path, _checkpoint_data(signature, acc, 0, {}, {}, elapsed0 + time.perf_counter() - t_start,
+                                                   0, plan.record()))
+            last[0] = time.monotonic()
+    plan.on_tuning = save
+
+
 def _open(checkpoint, resume, seed):
     """The checkpoint to resume from (or None) and the run's root SeedSequence."""
     if not (resume and checkpoint is not None and os.path.exists(checkpoint)):
@@ -573,14 +612,11 @@ def _open(checkpoint, resume, seed):
 class _Book:
     """The state of a run: merged observables (chunk order), out-of-order results, checkpoints."""
 
-    def __init__(self, signature, templates, plan, state, checkpoint):
+    def __init__(self, signature, templates, plan, state, checkpoint, t_start):
         self.signature, self.plan, self.path = signature, plan, checkpoint
-        self.t_start = time.perf_counter()
+        self.t_start = t_start
         if state is not None:
-            if state["signature"] != signature:
-                diff = [k for k in signature if signature[k] != state["signature"].get(k)]
-                raise CheckpointError(f"{checkpoint}: belongs to a different run (differs in {', '.join(diff)}); "
-                                      "resume with the arguments of that run, or remove the file to start afresh")
+            _check_signature(state, signature, checkpoint)
             self.acc, self.merged, self.pending = state["observables"], state["merged"], state["pending"]
             self.effort, self.elapsed0 = state["effort"], state["elapsed"]
             self.networks = state.get("networks", min(self.merged * signature["chunk_size"], signature["count"]))
@@ -628,6 +664,10 @@ class _DrawPlan:
     """Independent draws: chunk ``k`` is networks ``k * chunk_size ..``, all chunks independent."""
 
     unit = "net"
+    on_tuning = None
+
+    def restore_tuning(self, record):
+        """Nothing to restore: independent draws need no tuning."""
 
     def __init__(self, sampler, templates, count, chunk_size, root, batch, progress=False):
         self.sampler, self.templates, self.root, self.batch = sampler, templates, root, batch
@@ -692,6 +732,9 @@ class _ChainPlan:
         self.progress = progress
         self.chunk_size = chunk_size
         self.plan = None
+        self.tuning = None  # the sampler's record of its tuning (prepare's ``save``)
+        self.on_tuning = None  # called with True when the tuning has finished, False after other progress
+        self.chains, self.traces = {}, {}
 
     def tuning_width(self):
         """Tasks the tuning runs at once: one per chain for an adaptive pilot, else none."""
@@ -703,7 +746,12 @@ class _ChainPlan:
         step = 0
         if getattr(sampler, "adaptive", False):
             kids = [sampler.start_chain(ss) for ss in kids]
-            sampler.prepare(kids, progress=self.progress, executor=executor)
+
+            def keep(rec):
+                self.tuning = rec
+                if self.on_tuning is not None:
+                    self.on_tuning(rec.get("tuned") is not None)
+            sampler.prepare(kids, progress=self.progress, executor=executor, saved=self.tuning, save=keep)
             step = kids[0]["step"]
         chunk_size = self.chunk_size
         self.plan = sampler.schedule(step, self.per, pieces=-(-self.per // chunk_size))
@@ -744,12 +792,17 @@ class _ChainPlan:
             self.chains[c] = (j + 1, res["state"])
         self.traces[(c, j)] = res["traces"]
 
+    def restore_tuning(self, record):
+        """Take the tuning's record from a checkpoint's chain record (before :meth:`prepare`)."""
+        if record is not None and record.get("tuning") is not None:
+            self.tuning = record["tuning"]
+
     def restore(self, record):
-        if record is not None:
+        if record is not None and record["chains"]:  # empty: saved during the tuning
             self.chains, self.traces = dict(record["chains"]), dict(record["traces"])
 
     def record(self):
-        return {"chains": self.chains, "traces": self.traces}
+        return {"chains": self.chains, "traces": self.traces, "tuning": self.tuning}
 
     def verdict(self):
         """The run's one convergence verdict: the sampler's diagnostics of all chains' stored networks."""

@@ -425,7 +425,7 @@ class ChainSampler(Sampler):
         steps = step0 + self.thin * (1 + np.arange(n_keep))
         return x, self.networks(x, np.full(n_keep, chain), steps)
 
-    def prepare(self, states, progress=False, executor=None):
+    def prepare(self, states, progress=False, executor=None, saved=None, save=None):
         """Tune the chains before they store anything (e.g. an adaptive burn-in); default: nothing.
 
         Parameters
@@ -435,6 +435,13 @@ class ChainSampler(Sampler):
         progress : bool
         executor : concurrent.futures.Executor, optional
             Where the chains may run, one task per chain (the result does not depend on it).
+        saved : dict, optional
+            A record that ``save`` received from an earlier call on the same fresh
+            chains: the tuning continues from it (or is not run again if it had
+            finished), with the result of an uninterrupted call.
+        save : callable, optional
+            Called with a picklable record of the tuning so far, whenever there
+            is progress worth keeping.
 
         Returns
         -------

@@ -271,6 +271,7 @@ effective sample.  A :class:`ConvergenceWarning` is issued when the largest R-ha
 exceeds ``rhat_warn`` (1.01).
 """
 
+import copy
 import math
 import time
 
@@ -886,7 +887,7 @@ class UniformSampler(ChainSampler):
             T0 = T1
         return out
 
-    def prepare(self, states, progress=False, executor=None):
+    def prepare(self, states, progress=False, executor=None, saved=None, save=None):
         """Adaptive burn-in and thinning: a pilot run of the fresh chains ``states``.
 
         Does nothing unless ``thin`` is None (measured, the default).  The chains run in
@@ -912,6 +913,15 @@ class UniformSampler(ChainSampler):
         executor : concurrent.futures.Executor, optional
             Runs each chain's part of a round as one task (:func:`pilot_round`);
             the chains and the result are those of a run without it.
+        saved : dict, optional
+            A record that ``save`` received from an earlier call on the same chains
+            (same problem, options and seeds): the pilot continues after its last
+            round, or, if it had finished, is not run again.  The chains and the
+            result are those of an uninterrupted call.
+        save : callable, optional
+            Called after every round with the pilot's record: a picklable dict of
+            its own (a copy of the chains' states, the traces so far and, once the
+            pilot has finished, what it measured), to be kept or written.
 
         Returns
         -------
@@ -927,15 +937,24 @@ class UniformSampler(ChainSampler):
         lcm = self.refresh * N // math.gcd(self.refresh, N)
         block = lcm if lcm <= 100 * N else N
         floor = self._requested["burn_in"] or 0
-        hist = [dict() for _ in states]
-        total, add = 0, -(-20 * N // block) * block
-        thin = N
+        rec = {"hist": [dict() for _ in states], "total": 0, "add": -(-20 * N // block) * block, "tuned": None}
+        if saved is not None:
+            rec = copy.deepcopy(saved)
+            for st, new in zip(states, rec.pop("states")):
+                st.clear()
+                st.update(new)
+            if rec["tuned"] is not None:
+                self.tuned = dict(rec["tuned"])
+                self.thin, self.burn_in = self.tuned["thin"], self.tuned["burn_in"]
+                return self.tuned
+        hist = rec["hist"]
         self.thin, self.burn_in = N, 0
         if executor is not None:
             self.advance(states[0], 0, 0)  # the fitted coordinates and the tables, once, before the tasks copy them
-        bar = progress_bar(progress, desc=f"{self.name} chains (pilot)", unit="sweep")
+        bar = progress_bar(progress, desc=f"{self.name} chains (pilot)", unit="sweep", initial=rec["total"] / N)
         try:
             while True:
+                add = rec["add"]
                 if executor is None:
                     done = (pilot_round(self, st, add // N) for st in states)
                 else:
@@ -948,21 +967,25 @@ class UniformSampler(ChainSampler):
                         h.setdefault(k, []).append(v)
                     if bar is not None:
                         bar.update(add / N)
-                total += add
+                rec["total"] = total = rec["total"] + add
                 n = total // N
                 half = {k: np.stack([np.concatenate(h[k])[n - n // 2:] for h in hist]) for k in hist[0]}
                 tau, rh, calm = pilot_test(half)
                 passed = calm and n // 2 >= PILOT_TAUS * tau and total >= floor
                 if passed or n >= MAX_PILOT_SWEEPS:
                     break
-                add = max(block, min(total, MAX_PILOT_SWEEPS * N - total) // block * block)
+                rec["add"] = max(block, min(total, MAX_PILOT_SWEEPS * N - total) // block * block)
+                if save is not None:
+                    save(copy.deepcopy(dict(rec, states=states)))
         finally:
             if bar is not None:
                 bar.close()
         self.burn_in = max(total, floor)
-        self.thin = int(math.ceil(tau)) * N if math.isfinite(tau) else thin
+        self.thin = int(math.ceil(tau)) * N if math.isfinite(tau) else N
         self.tuned = {"burn_in": self.burn_in, "thin": self.thin, "tau_sweeps": tau, "pilot_sweeps": total // N,
                       "pilot_rhat": rh, "passed": bool(passed)}
+        if save is not None:
+            save(copy.deepcopy(dict(rec, states=states, tuned=self.tuned)))
         return self.tuned
 
     def advance(self, state, n_burn, n_keep):
