@@ -218,6 +218,7 @@ def test_resumed_ensemble_does_not_rerun_the_pilot(tmp_path, monkeypatch):
         _quiet(run_ensemble, _sampler(**kw), _obs(), 40, checkpoint=ck, checkpoint_every=0, **run)
     part = load_result(ck)
     assert part.count == 0 and not part.complete
+    assert part.pilot_sweeps > 0 and part.summary()["pilot_sweeps_so_far"] == part.pilot_sweeps
     other = tmp_path / "copy.pkl"
     other.write_bytes(ck.read_bytes())
     calls.clear()

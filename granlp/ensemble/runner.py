@@ -194,6 +194,9 @@ class EnsembleResult:
     diagnostics : dict or None
         For a chain sampler: the convergence diagnostics of the run's chains
         (:meth:`granlp.samplers.ChainSampler.diagnose`); None otherwise.
+    pilot_sweeps : int or None
+        For a checkpoint written during a chain sampler's pilot: the sweeps per
+        chain it has run so far; None otherwise.
     """
 
     observables: dict
@@ -205,6 +208,7 @@ class EnsembleResult:
     effort: dict
     elapsed: float
     diagnostics: Optional[dict] = None
+    pilot_sweeps: Optional[int] = None
 
     def __getitem__(self, name):
         return self.observables[name]
@@ -267,6 +271,8 @@ class EnsembleResult:
                "mu": self.signature["problem"]["mu"], "bias": self.signature["problem"]["bias"],
                "geometry": f"{self.signature['problem']['geometry']} {tuple(self.signature['problem']['shape'])}",
                "cost_per_network_s": self.cost_per_network()}
+        if self.pilot_sweeps is not None:
+            out["pilot_sweeps_so_far"] = self.pilot_sweeps
         o = self.observables
         for name, obs in o.items():
             if obs.n_networks == 0:
@@ -344,8 +350,10 @@ def _result_from_data(data):
     sig = data["signature"]
     cs = sig["chunk_size"]
     n = data.get("networks", min(data["merged"] * cs, sig["count"]))
+    tuning = (data.get("chains") or {}).get("tuning")
+    pilot = tuning["sweeps"] if tuning is not None and tuning.get("tuned") is None and n == 0 else None
     return EnsembleResult(data["observables"], n, sig["count"], sig["seed"], cs, sig, data["effort"], data["elapsed"],
-                          diagnostics=data.get("diagnostics"))
+                          diagnostics=data.get("diagnostics"), pilot_sweeps=pilot)
 
 
 def load_result(path):

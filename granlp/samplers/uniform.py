@@ -937,7 +937,8 @@ class UniformSampler(ChainSampler):
         lcm = self.refresh * N // math.gcd(self.refresh, N)
         block = lcm if lcm <= 100 * N else N
         floor = self._requested["burn_in"] or 0
-        rec = {"hist": [dict() for _ in states], "total": 0, "add": -(-20 * N // block) * block, "tuned": None}
+        rec = {"hist": [dict() for _ in states], "total": 0, "sweeps": 0, "add": -(-20 * N // block) * block,
+               "tuned": None}
         if saved is not None:
             rec = copy.deepcopy(saved)
             for st, new in zip(states, rec.pop("states")):
@@ -968,6 +969,7 @@ class UniformSampler(ChainSampler):
                     if bar is not None:
                         bar.update(add / N)
                 rec["total"] = total = rec["total"] + add
+                rec["sweeps"] = total // N
                 n = total // N
                 half = {k: np.stack([np.concatenate(h[k])[n - n // 2:] for h in hist]) for k in hist[0]}
                 tau, rh, calm = pilot_test(half)
