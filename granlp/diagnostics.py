@@ -395,7 +395,8 @@ def convergence_verdict(diagnostics, label="chains"):
         E.g. ``"uniform chains: converged (max R-hat 1.004, min bulk ESS 704 of 2000)"``
         or ``"uniform chains: NOT converged (max R-hat 1.43 > 1.01 for C[49,7], min
         bulk ESS 8 of 400): run longer chains (more networks, or a larger --thin and
-        --burn-in)"``.
+        --burn-in; granlp ensemble --resume with a larger --count continues these
+        chains)"``.
     """
     d = diagnostics or {}
     if "max_rhat" not in d:
@@ -415,4 +416,5 @@ def convergence_verdict(diagnostics, label="chains"):
             noise = (f"; with fewer than about {floor:.0f} effective draws over {d['n_quantities']} quantities "
                      f"even independent draws fail this test in 1 run out of 20 or more")
     return (f"{label}: NOT converged (max R-hat {d['max_rhat']:.3f} > {d.get('rhat_max', RHAT_MAX):g}{worst}, "
-            f"{ess_txt}{noise}): run longer chains (more networks, or a larger --thin and --burn-in)")
+            f"{ess_txt}{noise}): run longer chains (more networks, or a larger --thin and --burn-in; "
+            f"granlp ensemble --resume with a larger --count continues these chains)")

@@ -238,6 +238,61 @@ def test_resumed_ensemble_does_not_rerun_the_pilot(tmp_path, monkeypatch):
     same(_quiet(run_ensemble, _sampler(**kw), _obs(), 40, checkpoint=other, resume=True, **dict(run, workers=2)))
 
 
+def test_resume_with_a_larger_count_continues_the_chains(tmp_path, monkeypatch):
+    # a run of 4 networks resumed with count 8 (finished, or interrupted after one
+    # segment): only the new stored states are run, and the networks and the verdict
+    # are those of a fresh run of 8 with the same chunk size; counts that are not
+    # multiples of the chains, smaller counts and another chunk size are refused (the
+    # segments of the first 4 are not those a run of 8 would cut: the run keeps its counts)
+    from granlp.ensemble.checkpoint import CheckpointError
+
+    s = _sampler()  # 2 chains
+    run = dict(seed=5, workers=1, progress=False)
+    fresh = _quiet(run_ensemble, s, _obs(), 8, chunk_size=1, **run)
+    timing = {"seconds", "cpu_seconds", "steps_per_second", "min_ess_per_second"}
+    stored, real = [], ChainSampler.segment
+
+    def counted(self, state, n_burn, n_keep, chain=0):
+        stored.append(n_keep)
+        return real(self, state, n_burn, n_keep, chain=chain)
+
+    for stop in (None, 1):
+        ck = tmp_path / f"ck{stop}.pkl"
+        if stop is None:
+            _quiet(run_ensemble, s, _obs(), 4, chunk_size=1, checkpoint=ck, **run)
+        else:
+            with pytest.raises(KeyboardInterrupt):
+                _quiet(run_ensemble, s, _obs(), 4, chunk_size=1, checkpoint=ck, checkpoint_every=0, _stop_after=stop,
+                       **run)
+        done = load_result(ck).count
+        monkeypatch.setattr(ChainSampler, "segment", counted)
+        stored.clear()
+        grown = _quiet(run_ensemble, s, _obs(), 8, checkpoint=ck, resume=True, **run)
+        monkeypatch.undo()
+        assert grown.count == 8 and load_result(ck).complete and load_result(ck).requested == 8
+        assert sum(stored) == 8 - done
+        assert np.array_equal(grown["f"].state["counts"].sum(axis=0), fresh["f"].state["counts"].sum(axis=0))
+        assert {k: v for k, v in grown.diagnostics.items() if k not in timing} == \
+            {k: v for k, v in fresh.diagnostics.items() if k not in timing}
+    for count, kw, why in ((9, {}, "multiples of its 2 chains"), (6, {}, "larger count only"),
+                           (12, {"chunk_size": 2}, "differs in chunk_size")):
+        with pytest.raises(CheckpointError, match=why):
+            _quiet(run_ensemble, s, _obs(), count, checkpoint=ck, resume=True, **kw, **run)
+    # the default measured schedule: the pilot is not run again either
+    import granlp.samplers.uniform as U
+
+    kw = dict(thin=None, burn_in=None, refresh=None)
+    ck = tmp_path / "adaptive.pkl"
+    _quiet(run_ensemble, _sampler(**kw), _obs(), 20, chunk_size=5, checkpoint=ck, **run)
+    monkeypatch.setattr(U, "pilot_round", None)  # calling it would fail
+    grown = _quiet(run_ensemble, _sampler(**kw), _obs(), 40, checkpoint=ck, resume=True, **run)
+    monkeypatch.undo()
+    fresh = _quiet(run_ensemble, _sampler(**kw), _obs(), 40, chunk_size=5, **run)
+    assert np.array_equal(grown["f"].state["counts"].sum(axis=0), fresh["f"].state["counts"].sum(axis=0))
+    assert grown.diagnostics["tuned"] == fresh.diagnostics["tuned"]
+    assert grown.diagnostics["max_rhat"] == fresh.diagnostics["max_rhat"]
+
+
 def test_adaptive_pilot_is_at_least_the_given_burn_in():
     s = _sampler(thin=None, burn_in=6000, refresh=None)
     _quiet(s.run, 8, seed=2)

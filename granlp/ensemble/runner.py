@@ -36,6 +36,11 @@ Design
   (:meth:`~granlp.samplers.uniform.UniformSampler.schedule`); a chunk is one
   segment of one chain, started from the state the previous segment returned, so a
   chain is continued, never rerun, and the cost of N networks is linear in N.
+  A resume may raise ``count`` (both counts multiples of ``chains``): the chains
+  are continued, the checkpoint's chunk size kept, and the segments of the new
+  networks follow those of the run so far (the checkpoint keeps its counts), so
+  the networks and the verdict are those of a fresh run of the larger count (its
+  estimates equal to rounding: the jackknife groups are the chunks').
   Chunk ``k = j * chains + c`` is segment ``j`` of chain ``c``; results are merged
   in chunk order.  Hence the networks, every estimate and the one convergence
   verdict at the end (``EnsembleResult.diagnostics``, from the diagnosed
@@ -485,7 +490,9 @@ def run_ensemble(sampler, observables, count, seed=None, *, executor=None, worke
     checkpoint_every : float
         Seconds between checkpoints.
     resume : bool
-        Continue from ``checkpoint`` (if it exists; else start afresh).
+        Continue from ``checkpoint`` (if it exists; else start afresh).  For a chain
+        sampler ``count`` may be larger than the checkpoint's (both multiples of
+        ``chains``): its chains are continued to the new count.
     progress : bool
         tqdm progress bar (networks; sweeps for chains), shown after 2 s.
     max_in_flight : int, optional
@@ -516,13 +523,12 @@ def run_ensemble(sampler, observables, count, seed=None, *, executor=None, worke
     """
     workers, max_in_flight, batch, checkpoint_every = _run_options(workers, max_in_flight, batch, checkpoint_every)
     templates = _normalise_observables(observables)
-    count, chunk_size = _chunking(sampler, count, templates, chunk_size)
+    count, chunk = _chunking(sampler, count, templates, chunk_size)
     state, root = _open(checkpoint, resume, seed)
     seed_rec = {"entropy": int(root.entropy), "spawn_key": [int(x) for x in root.spawn_key]}
-    signature = run_signature(sampler, templates, count, seed_rec, chunk_size)
-    _check_signature(state, signature, checkpoint)
-    plan = (_ChainPlan if sampler.kind == "chain" else _DrawPlan)(sampler, templates, count, chunk_size, root, batch,
-                                                                  progress)
+    signature = _identity(sampler, templates, count, seed_rec, chunk, chunk_size, state, checkpoint)
+    plan = (_ChainPlan if sampler.kind == "chain" else _DrawPlan)(sampler, templates, count, signature["chunk_size"],
+                                                                  root, batch, progress)
     t_start = time.perf_counter()
     _tuning_checkpoints(plan, state, checkpoint, checkpoint_every, signature, templates, t_start)
     own_pool, ex, nworkers, book = _start(plan, executor, workers,
@@ -572,6 +578,29 @@ def run_ensemble(sampler, observables, count, seed=None, *, executor=None, worke
     return res
 
 
+def _identity(sampler, templates, count, seed_rec, chunk_size, given_chunk, state, checkpoint):
+    """The run's signature, checked against the checkpoint ``state`` (if any).
+
+    A chain sampler's run may be resumed with a larger ``count`` (both multiples of
+    its chains): the chains are continued, with the checkpoint's chunk size unless
+    one is given.  Anything else that differs is refused (:class:`CheckpointError`).
+    """
+    sig = run_signature(sampler, templates, count, seed_rec, chunk_size)
+    old = None if state is None else state["signature"]
+    if old is None or old.get("count") == count or sampler.kind != "chain":
+        _check_signature(state, sig, checkpoint)
+        return sig
+    if given_chunk is None:
+        sig = run_signature(sampler, templates, count, seed_rec, old.get("chunk_size", chunk_size))
+    _check_signature(state, dict(sig, count=old["count"]), checkpoint)
+    m = sampler.chains
+    if count < old["count"] or count % m or old["count"] % m:
+        raise CheckpointError(f"{checkpoint}: holds a run of {old['count']} networks; a resume continues the chains "
+                              f"of a chain sampler's run to a larger count only, both counts multiples of its "
+                              f"{m} chains (not {count})")
+    return sig
+
+
 def _check_signature(state, signature, checkpoint):
     """Refuse a checkpoint of another run (:class:`CheckpointError` naming the fields that differ)."""
     if state is not None and state["signature"] != signature:
@@ -589,7 +618,7 @@ def _tuning_checkpoints(plan, state, path, every, signature, templates, t_start)
     holds segments is never overwritten by one of the tuning.
     """
     if state is not None:
-        plan.restore_tuning(state.get("chains"))
+        plan.restore_tuning(state.get("chains"), state["signature"]["count"])
     if path is None or (state is not None and (state["merged"] or state["pending"])):
         return
     elapsed0 = (state or {}).get("elapsed", 0.0)
@@ -623,8 +652,7 @@ class _Book:
     def __init__(self, signature, templates, plan, state, checkpoint, t_start):
         self.signature, self.plan, self.path = signature, plan, checkpoint
         self.t_start = t_start
-        if state is not None:
-            _check_signature(state, signature, checkpoint)
+        if state is not None:  # checked by run_ensemble (:func:`_identity`)
             self.acc, self.merged, self.pending = state["observables"], state["merged"], state["pending"]
             self.effort, self.elapsed0 = state["effort"], state["elapsed"]
             self.networks = state.get("networks", min(self.merged * signature["chunk_size"], signature["count"]))
@@ -674,7 +702,7 @@ class _DrawPlan:
     unit = "net"
     on_tuning = None
 
-    def restore_tuning(self, record):
+    def restore_tuning(self, record, count_before):
         """Nothing to restore: independent draws need no tuning."""
 
     def __init__(self, sampler, templates, count, chunk_size, root, batch, progress=False):
@@ -741,6 +769,7 @@ class _ChainPlan:
         self.chunk_size = chunk_size
         self.plan = None
         self.tuning = None  # the sampler's record of its tuning (prepare's ``save``)
+        self.counts = [count]  # the counts of the run, one more each time a resume grew it
         self.on_tuning = None  # called with True when the tuning has finished, False after other progress
         self.chains, self.traces = {}, {}
 
@@ -761,8 +790,14 @@ class _ChainPlan:
                     self.on_tuning(rec.get("tuned") is not None)
             sampler.prepare(kids, progress=self.progress, executor=executor, saved=self.tuning, save=keep)
             step = kids[0]["step"]
-        chunk_size = self.chunk_size
-        self.plan = sampler.schedule(step, self.per, pieces=-(-self.per // chunk_size))
+        # the segments of each count the run had, one after the other (module docstring, "Chains")
+        self.plan, before = [], 0
+        for count in self.counts:
+            per = -(-count // m) - before
+            seg = sampler.schedule(step, per, pieces=-(-per // self.chunk_size))
+            self.plan += seg
+            step += sum(nb + nk * sampler.thin for nb, nk in seg)
+            before += per
         self.sweep = max(sampler.problem.n_beads, 1)
         self.total = m * sum(nb + nk * sampler.thin for nb, nk in self.plan) / self.sweep
         self.n_chunks = m * len(self.plan)
@@ -800,17 +835,24 @@ class _ChainPlan:
             self.chains[c] = (j + 1, res["state"])
         self.traces[(c, j)] = res["traces"]
 
-    def restore_tuning(self, record):
-        """Take the tuning's record from a checkpoint's chain record (before :meth:`prepare`)."""
+    def restore_tuning(self, record, count_before):
+        """Take the tuning and the counts from a checkpoint's chain record (before :meth:`prepare`).
+
+        ``count_before`` is the checkpoint's count; a larger ``count`` of this plan
+        continues its chains.
+        """
         if record is not None and record.get("tuning") is not None:
             self.tuning = record["tuning"]
+        self.counts = list((record or {}).get("counts") or [count_before])
+        if self.counts[-1] != self.count:
+            self.counts.append(self.count)
 
     def restore(self, record):
         if record is not None and record["chains"]:  # empty: saved during the tuning
             self.chains, self.traces = dict(record["chains"]), dict(record["traces"])
 
     def record(self):
-        return {"chains": self.chains, "traces": self.traces, "tuning": self.tuning}
+        return {"chains": self.chains, "traces": self.traces, "tuning": self.tuning, "counts": self.counts}
 
     def verdict(self):
         """The run's one convergence verdict: the sampler's diagnostics of all chains' stored networks."""
