@@ -115,13 +115,37 @@ def test_interrupt_in_a_pool_keeps_the_finished_chunks(sampler, reference, tmp_p
 def test_resume_refuses_another_run(sampler, tmp_path):
     ck = tmp_path / "run.pkl"
     run_ensemble(sampler, make_obs(), 8, seed=1, workers=1, chunk_size=4, progress=False, checkpoint=ck)
-    with pytest.raises(CheckpointError, match="count"):
-        run_ensemble(sampler, make_obs(), 12, workers=1, chunk_size=4, progress=False, checkpoint=ck, resume=True)
+    with pytest.raises(CheckpointError, match="larger count only"):
+        run_ensemble(sampler, make_obs(), 6, workers=1, chunk_size=4, progress=False, checkpoint=ck, resume=True)
     with pytest.raises(CheckpointError, match="seed"):
         run_ensemble(sampler, make_obs(), 8, seed=2, workers=1, chunk_size=4, progress=False, checkpoint=ck, resume=True)
     other = SequentialBuilder(Problem.create(slab(12, 30), 0.4))
     with pytest.raises(CheckpointError, match="problem"):
         run_ensemble(other, make_obs(), 8, workers=1, chunk_size=4, progress=False, checkpoint=ck, resume=True)
+
+
+def test_resume_with_a_larger_count_adds_chunks(sampler, reference, tmp_path, monkeypatch):
+    # 20 networks in chunks of 4, then resumed to 60: bit for bit the 60-network run
+    # with that chunk size, only the new chunks drawn; a saved count that ends inside
+    # a chunk cannot grow (its last chunk is short)
+    ck = tmp_path / "run.pkl"
+    run_ensemble(sampler, make_obs(), 20, seed=11, workers=1, chunk_size=4, progress=False, checkpoint=ck)
+    drawn = []
+    real = SequentialBuilder._draw
+
+    def counted(self, rng):
+        drawn.append(1)
+        return real(self, rng)
+
+    monkeypatch.setattr(SequentialBuilder, "_draw", counted)
+    grown = run_ensemble(sampler, make_obs(), 60, workers=1, progress=False, checkpoint=ck, resume=True)
+    monkeypatch.undo()
+    assert_same(reference, grown)
+    assert grown.count == 60 and load_result(ck).complete and len(drawn) == 40
+    short = tmp_path / "short.pkl"
+    run_ensemble(sampler, make_obs(), 10, seed=11, workers=1, chunk_size=4, progress=False, checkpoint=short)
+    with pytest.raises(CheckpointError, match="multiple of its chunk size 4"):
+        run_ensemble(sampler, make_obs(), 60, workers=1, progress=False, checkpoint=short, resume=True)
 
 
 def _cli_args(out, count, extra=()):

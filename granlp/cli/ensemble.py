@@ -64,8 +64,8 @@ def register(sub):
     e.add_argument("--out", default=None,
                    help="result file (a .npz archive, docs/file-format.md; also the checkpoint while running)")
     e.add_argument("--resume", action="store_true",
-                   help="continue the run saved in --out (a chain sampler's run also to a larger --count, "
-                        "both multiples of --chains)")
+                   help="continue the run saved in --out, also to a larger --count (draws: the saved count "
+                        "a multiple of the chunk size; chains: both counts multiples of --chains)")
     e.add_argument("--summary", default=None, metavar="FILE", help="print the summary of a saved result and exit")
     e.add_argument("--json", default=None, metavar="FILE", help="also write the summary as JSON")
     e.add_argument("--progress", dest="progress", action="store_true", default=None,

@@ -24,6 +24,10 @@ Design
   written during it (its chains and traces after a round, at most every
   ``checkpoint_every`` seconds) and always when it ends, so a resume continues the
   pilot after its last saved round, or does not run it again if it had finished.
+- **More networks.**  A resume may also raise ``count`` (the checkpoint's chunk size
+  is kept unless one is given): independent draws add chunks after the saved ones
+  (the saved count a multiple of the chunk size), and the result is bit for bit a
+  fresh run of the larger count with that chunk size; chains are continued (below).
 - **Chains.**  A chain sampler (:class:`granlp.samplers.ChainSampler`, e.g. the
   uniform sampler) runs the same ``chains`` chains as its own ``run(count, seed)``:
   chain ``c`` from child ``c`` of the root, ``ceil(count / chains)`` stored
@@ -490,9 +494,9 @@ def run_ensemble(sampler, observables, count, seed=None, *, executor=None, worke
     checkpoint_every : float
         Seconds between checkpoints.
     resume : bool
-        Continue from ``checkpoint`` (if it exists; else start afresh).  For a chain
-        sampler ``count`` may be larger than the checkpoint's (both multiples of
-        ``chains``): its chains are continued to the new count.
+        Continue from ``checkpoint`` (if it exists; else start afresh).  ``count``
+        may be larger than the checkpoint's (module docstring, "More networks"):
+        the run is continued to it.
     progress : bool
         tqdm progress bar (networks; sweeps for chains), shown after 2 s.
     max_in_flight : int, optional
@@ -581,23 +585,29 @@ def run_ensemble(sampler, observables, count, seed=None, *, executor=None, worke
 def _identity(sampler, templates, count, seed_rec, chunk_size, given_chunk, state, checkpoint):
     """The run's signature, checked against the checkpoint ``state`` (if any).
 
-    A chain sampler's run may be resumed with a larger ``count`` (both multiples of
-    its chains): the chains are continued, with the checkpoint's chunk size unless
-    one is given.  Anything else that differs is refused (:class:`CheckpointError`).
+    A run may be resumed with a larger ``count``, the checkpoint's chunk size kept
+    unless one is given: a chain sampler's chains are continued (both counts
+    multiples of its chains); independent draws add chunks (the saved count a
+    multiple of the chunk size).  Anything else that differs is refused
+    (:class:`CheckpointError`).
     """
     sig = run_signature(sampler, templates, count, seed_rec, chunk_size)
     old = None if state is None else state["signature"]
-    if old is None or old.get("count") == count or sampler.kind != "chain":
+    if old is None or old.get("count") == count:
         _check_signature(state, sig, checkpoint)
         return sig
     if given_chunk is None:
         sig = run_signature(sampler, templates, count, seed_rec, old.get("chunk_size", chunk_size))
     _check_signature(state, dict(sig, count=old["count"]), checkpoint)
-    m = sampler.chains
-    if count < old["count"] or count % m or old["count"] % m:
-        raise CheckpointError(f"{checkpoint}: holds a run of {old['count']} networks; a resume continues the chains "
-                              f"of a chain sampler's run to a larger count only, both counts multiples of its "
-                              f"{m} chains (not {count})")
+    n, cs = old["count"], sig["chunk_size"]
+    if sampler.kind == "chain":
+        m = sampler.chains
+        ok, need = count % m == 0 and n % m == 0, f"both counts multiples of its {m} chains"
+    else:
+        ok, need = n % cs == 0, f"the saved count a multiple of its chunk size {cs}"
+    if count < n or not ok:
+        raise CheckpointError(f"{checkpoint}: holds a run of {n} networks; a resume continues it to a larger count "
+                              f"only, {need} (not {count})")
     return sig
 
 
