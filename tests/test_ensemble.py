@@ -197,6 +197,21 @@ def test_cli_refuses_to_overwrite_and_prints_summary(tmp_path, capsys):
     assert ensemble_main(_cli_args(out, 10, ["--resume", "--observables", "f"])) == 2  # another run
 
 
+def test_cli_resume_to_a_larger_count(tmp_path, capsys):
+    # --resume with a larger --count continues the saved run: the result of a fresh
+    # run of that count; a smaller count is refused with one line (exit 2)
+    out, fresh = tmp_path / "grown.npz", tmp_path / "fresh.npz"
+    assert ensemble_main(_cli_args(out, 10)) == 0
+    assert ensemble_main(_cli_args(out, 20, ["--resume"])) == 0
+    assert ensemble_main(_cli_args(fresh, 20)) == 0
+    assert load_result(out).count == 20
+    assert_same(load_result(fresh), load_result(out))
+    capsys.readouterr()
+    assert ensemble_main(_cli_args(out, 15, ["--resume"])) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "larger count only" in err[0]
+
+
 def test_registered_in_granlp_cli(tmp_path):
     from granlp.cli import main
 
