@@ -4,7 +4,8 @@
   and with every row bounded law by law, the chains are equal bit for bit;
 - the tabulated response is the layer recursion's (the cone engine's) response;
 - the chains are exactly uniform: tiny pilings against exact rejection samples of the
-  polytope, and a 15 x 50 slab against the cone engine (two-sample KS, fixed seeds);
+  polytope, and 15 x 50 and 25 x 100 slabs against the cone engine (two-sample KS,
+  fixed seeds; slow);
 - segments of a chain continue it bit for bit; unsupported pilings fall back to the
   cone engine (``auto``) or are refused (``table``) with one clear line.
 """
@@ -153,6 +154,29 @@ def test_same_marginals_as_the_cone_engine_at_15x50():
         assert stats.ks_2samp(a, b).pvalue > ALPHA
     a, b = (runs[e].f[:, 25:].ravel() for e in ("table", "cone"))
     assert stats.ks_2samp(a[::15], b[::15]).pvalue > ALPHA
+
+
+@pytest.mark.slow
+def test_same_marginals_as_the_cone_engine_at_25x100():
+    # the default moves (table engine, fitted coordinates, row moves, reflection)
+    # against the cone engine in the charge shear, on a wider and deeper slab: two-sample
+    # KS of two bottom-layer charges, the charge at mid depth and the bottom half's f,
+    # thinned to about one draw per autocorrelation time (some 60 sweeps for the cone
+    # engine here); about 10 CPU minutes
+    pr = Problem.create(slab(25, 100), 0.4)
+    N = pr.n_beads
+    runs = {}
+    for engine in ("table", "cone"):
+        s = UniformSampler(pr, chains=4, thin=60 * N, burn_in=500 * N, engine=engine)
+        nets = _quiet_run(s, 160, seed=23)
+        assert check(nets).ok
+        assert s.coordinates_used == ("fitted" if engine == "table" else "charge")
+        runs[engine] = nets
+    for z, i in ((-1, 0), (-1, 12), (50, 12)):
+        a, b = (runs[e].charge[:, z, i] for e in ("table", "cone"))
+        assert stats.ks_2samp(a, b).pvalue > ALPHA, (z, i)
+    a, b = (runs[e].f[:, 50:].ravel() for e in ("table", "cone"))
+    assert stats.ks_2samp(a[::25], b[::25]).pvalue > ALPHA
 
 
 def test_segments_continue_the_chain_bit_for_bit():
