@@ -238,6 +238,30 @@ def test_resumed_ensemble_does_not_rerun_the_pilot(tmp_path, monkeypatch):
     same(_quiet(run_ensemble, _sampler(**kw), _obs(), 40, checkpoint=other, resume=True, **dict(run, workers=2)))
 
 
+def test_cli_interrupted_in_the_pilot_says_so(tmp_path, monkeypatch, capsys):
+    import granlp.samplers.uniform as U
+    from granlp.cli.ensemble import main
+
+    real, calls = U.pilot_round, []
+
+    def stop(*a):
+        calls.append(1)
+        if len(calls) == 9:
+            raise KeyboardInterrupt("stopped in the pilot")
+        return real(*a)
+
+    monkeypatch.setattr(U, "pilot_round", stop)
+    out = tmp_path / "u.npz"
+    args = ["--sampler", "uniform", "--width", "6", "--depth", "10", "--mu", "0.4", "--count", "40", "--seed", "1",
+            "--workers", "1", "--checkpoint-every", "0", "--no-progress", "--out", str(out)]
+    assert main(args) == 130
+    err = capsys.readouterr().err
+    sweeps = load_result(out).pilot_sweeps
+    assert sweeps > 0 and f"0/40 networks (and {sweeps} sweeps per chain of the pilot) saved" in err
+    monkeypatch.undo()
+    assert main(args + ["--resume"]) == 0 and load_result(out).complete
+
+
 def test_resume_with_a_larger_count_continues_the_chains(tmp_path, monkeypatch):
     # a run of 4 networks resumed with count 8 (finished, or interrupted after one
     # segment): only the new stored states are run, and the networks and the verdict

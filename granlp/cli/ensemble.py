@@ -243,7 +243,8 @@ def run_from_args(args):
     except KeyboardInterrupt:
         part = load_result(args.out) if os.path.exists(args.out) else None
         n = part.count if part is not None else 0
-        print(f"granlp: interrupted: {n}/{v['count']} networks saved in {args.out}; "
+        pilot = f" (and {part.pilot_sweeps} sweeps per chain of the pilot)" if getattr(part, "pilot_sweeps", None) else ""
+        print(f"granlp: interrupted: {n}/{v['count']} networks{pilot} saved in {args.out}; "
               "run the same command with --resume to continue", file=sys.stderr)
         return 130
     finally:
