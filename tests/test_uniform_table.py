@@ -138,45 +138,30 @@ def test_tiny_pilings_match_rejection_sampling(shape, mu):
 
 
 @pytest.mark.slow
-def test_same_marginals_as_the_cone_engine_at_15x50():
-    # two-sample KS of the bottom-layer charges and of the bottom half's f, thinned to
-    # nearly independent draws (about one per 30 sweeps, the measured autocorrelation)
-    pr = Problem.create(slab(15, 50), 0.4)
+@pytest.mark.parametrize("shape,thin,burn,count,seed,beads,step", [
+    ((15, 50), 30, 600, 200, 21, ((-1, 0), (-1, 7)), 15),
+    ((25, 100), 60, 500, 160, 23, ((-1, 0), (-1, 12), (50, 12)), 25)], ids=["15x50", "25x100"])
+def test_same_marginals_as_the_cone_engine(shape, thin, burn, count, seed, beads, step):
+    # the default moves (table engine: fitted coordinates, row moves, reflection)
+    # against the cone engine in the charge shear: two-sample KS of charges (the bottom
+    # layer; at 25 x 100 also mid depth) and of the bottom half's f, thinned to about one
+    # draw per autocorrelation time of the cone engine (30 sweeps at 15 x 50, some 60 at
+    # 25 x 100); 25 x 100 takes about 10 CPU minutes
+    W, D = shape
+    pr = Problem.create(slab(W, D), 0.4)
     N = pr.n_beads
     runs = {}
     for engine in ("table", "cone"):
-        s = UniformSampler(pr, chains=4, thin=30 * N, burn_in=600 * N, engine=engine)
-        nets = _quiet_run(s, 200, seed=21)
-        assert check(nets).ok
-        runs[engine] = nets
-    for i in (0, 7):
-        a, b = (runs[e].charge[:, -1, i] for e in ("table", "cone"))
-        assert stats.ks_2samp(a, b).pvalue > ALPHA
-    a, b = (runs[e].f[:, 25:].ravel() for e in ("table", "cone"))
-    assert stats.ks_2samp(a[::15], b[::15]).pvalue > ALPHA
-
-
-@pytest.mark.slow
-def test_same_marginals_as_the_cone_engine_at_25x100():
-    # the default moves (table engine, fitted coordinates, row moves, reflection)
-    # against the cone engine in the charge shear, on a wider and deeper slab: two-sample
-    # KS of two bottom-layer charges, the charge at mid depth and the bottom half's f,
-    # thinned to about one draw per autocorrelation time (some 60 sweeps for the cone
-    # engine here); about 10 CPU minutes
-    pr = Problem.create(slab(25, 100), 0.4)
-    N = pr.n_beads
-    runs = {}
-    for engine in ("table", "cone"):
-        s = UniformSampler(pr, chains=4, thin=60 * N, burn_in=500 * N, engine=engine)
-        nets = _quiet_run(s, 160, seed=23)
+        s = UniformSampler(pr, chains=4, thin=thin * N, burn_in=burn * N, engine=engine)
+        nets = _quiet_run(s, count, seed=seed)
         assert check(nets).ok
         assert s.coordinates_used == ("fitted" if engine == "table" else "charge")
         runs[engine] = nets
-    for z, i in ((-1, 0), (-1, 12), (50, 12)):
+    for z, i in beads:
         a, b = (runs[e].charge[:, z, i] for e in ("table", "cone"))
         assert stats.ks_2samp(a, b).pvalue > ALPHA, (z, i)
-    a, b = (runs[e].f[:, 50:].ravel() for e in ("table", "cone"))
-    assert stats.ks_2samp(a[::25], b[::25]).pvalue > ALPHA
+    a, b = (runs[e].f[:, D // 2:].ravel() for e in ("table", "cone"))
+    assert stats.ks_2samp(a[::step], b[::step]).pvalue > ALPHA
 
 
 def test_segments_continue_the_chain_bit_for_bit():
