@@ -148,6 +148,20 @@ def test_resume_with_a_larger_count_adds_chunks(sampler, reference, tmp_path, mo
         run_ensemble(sampler, make_obs(), 60, workers=1, progress=False, checkpoint=short, resume=True)
 
 
+def test_unpicklable_sampler_is_refused_for_worker_processes():
+    # a sampler that cannot be pickled (here: a class defined in a function) cannot go
+    # to a process pool: one clear error before anything runs; in this process it runs
+    from granlp.errors import InvalidParameterError
+
+    class Local(SequentialBuilder):
+        pass
+
+    s = Local(Problem.create(slab(6, 8), 0.3))
+    with pytest.raises(InvalidParameterError, match="cannot be sent to worker processes.*workers=1"):
+        run_ensemble(s, make_obs(), 8, seed=1, workers=2, progress=False)
+    assert run_ensemble(s, make_obs(), 8, seed=1, workers=1, progress=False).count == 8
+
+
 def _cli_args(out, count, extra=()):
     return ["--mu", "0.3", "--width", "12", "--depth", "30", "--count", str(count), "--seed", "5",
             "--chunk-size", "5", "--workers", "1", "--checkpoint-every", "0", "--no-progress",

@@ -61,6 +61,7 @@ Design
 import copy
 import math
 import os
+import pickle
 import time
 import warnings
 from dataclasses import dataclass
@@ -71,6 +72,7 @@ import numpy as np
 
 from ..network import Networks
 from ..diagnostics import ConvergenceWarning, convergence_verdict
+from ..errors import InvalidParameterError
 from ..samplers.base import Sampler, progress_bar, seed_sequence
 from ..validation import check_int, check_real
 from .checkpoint import CheckpointError, load_checkpoint, run_signature, save_checkpoint
@@ -447,6 +449,8 @@ def _start(plan, executor, workers, make_book):
     nworkers = workers if workers is not None else (getattr(ex, "_max_workers", None) or os.cpu_count() or 1)
     local = workers or os.cpu_count() or 1  # processes of a local pool
     many = ex is None and local > 1
+    if many or isinstance(ex, ProcessPoolExecutor):
+        _check_picklable(plan.sampler)
     own_pool = ProcessPoolExecutor(max_workers=local) if many and plan.tuning_width() > 1 else None
     try:
         plan.prepare(own_pool or ex)
@@ -458,6 +462,15 @@ def _start(plan, executor, workers, make_book):
             own_pool.shutdown(wait=False, cancel_futures=True)
         raise
     return own_pool, own_pool or ex, nworkers, book
+
+
+def _check_picklable(sampler):
+    """Refuse, in one line, a sampler that cannot be sent to worker processes."""
+    try:
+        pickle.dumps(sampler)
+    except Exception as e:  # pickle raises several kinds (PicklingError, AttributeError, TypeError)
+        raise InvalidParameterError(f"the sampler cannot be sent to worker processes ({type(e).__name__}: {e}); "
+                                    "run it with workers=1 (--workers 1), or make it picklable") from None
 
 
 def run_ensemble(sampler, observables, count, seed=None, *, executor=None, workers=None, chunk_size=None,
