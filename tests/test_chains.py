@@ -29,6 +29,12 @@ def _obs():
     return {"f": ChargeDistribution(), "stress": StressField()}
 
 
+def _untimed(diagnostics):
+    """Diagnostics without their timings (which differ between equal runs)."""
+    timing = {"seconds", "cpu_seconds", "steps_per_second", "min_ess_per_second"}
+    return {k: v for k, v in diagnostics.items() if k not in timing}
+
+
 def test_two_kinds():
     assert isinstance(_sampler(), ChainSampler) and not isinstance(_sampler(), IndependentSampler)
     for cls in (gl.SequentialBuilder, gl.ExactSampler, gl.VertexSampler, gl.QModelSampler):
@@ -206,9 +212,7 @@ def test_resumed_ensemble_does_not_rerun_the_pilot(tmp_path, monkeypatch):
         for name in ref.observables:
             for k, v in ref[name].state.items():
                 assert np.array_equal(res[name].state[k], v, equal_nan=True), (name, k)
-        timing = {"seconds", "cpu_seconds", "steps_per_second", "min_ess_per_second"}
-        assert {k: v for k, v in res.diagnostics.items() if k not in timing} == \
-            {k: v for k, v in ref.diagnostics.items() if k not in timing}
+        assert _untimed(res.diagnostics) == _untimed(ref.diagnostics)
         assert res.diagnostics["tuned"] == ref.diagnostics["tuned"] and res.diagnostics["max_rhat"] > 0
 
     # stopped in the third round: two rounds are saved and are not run again
@@ -273,7 +277,6 @@ def test_resume_with_a_larger_count_continues_the_chains(tmp_path, monkeypatch):
     s = _sampler()  # 2 chains
     run = dict(seed=5, workers=1, progress=False)
     fresh = _quiet(run_ensemble, s, _obs(), 8, chunk_size=1, **run)
-    timing = {"seconds", "cpu_seconds", "steps_per_second", "min_ess_per_second"}
     stored, real = [], ChainSampler.segment
 
     def counted(self, state, n_burn, n_keep, chain=0):
@@ -296,8 +299,7 @@ def test_resume_with_a_larger_count_continues_the_chains(tmp_path, monkeypatch):
         assert grown.count == 8 and load_result(ck).complete and load_result(ck).requested == 8
         assert sum(stored) == 8 - done
         assert np.array_equal(grown["f"].state["counts"].sum(axis=0), fresh["f"].state["counts"].sum(axis=0))
-        assert {k: v for k, v in grown.diagnostics.items() if k not in timing} == \
-            {k: v for k, v in fresh.diagnostics.items() if k not in timing}
+        assert _untimed(grown.diagnostics) == _untimed(fresh.diagnostics)
     for count, kw, why in ((9, {}, "multiples of its 2 chains"), (6, {}, "larger count only"),
                            (12, {"chunk_size": 2}, "differs in chunk_size")):
         with pytest.raises(CheckpointError, match=why):
