@@ -969,8 +969,7 @@ class UniformSampler(ChainSampler):
                     if bar is not None:
                         bar.update(add / N)
                 rec["total"] = total = rec["total"] + add
-                rec["sweeps"] = total // N
-                n = total // N
+                rec["sweeps"] = n = total // N  # kept for readers of the record, who do not know N
                 half = {k: np.stack([np.concatenate(h[k])[n - n // 2:] for h in hist]) for k in hist[0]}
                 tau, rh, calm = pilot_test(half)
                 passed = calm and n // 2 >= PILOT_TAUS * tau and total >= floor
