@@ -191,12 +191,11 @@ def test_certificate_after_collective_moves(coordinates):
     s = CO.CollectiveSampler(pr, collective=(3, 5, 1, 1), chains=1, coordinates=coordinates)
     st = s.start_chain(np.random.SeedSequence(1))
     UniformSampler._advance_table(s, st, 0, 0)  # the tables and the state's u
-    (G, tail, gb, (R, rtail)), blocks = s._tables
-    blocks = blocks[:4] + (0,)  # every move logged: the same additions in the same order either way
+    (G, tail, gb, (R, rtail), ft), blocks = s._tables
     mask, ul, ur, cyclic, lid, w, coef = s._static
     out = []
     for t in (tail, np.full_like(tail, np.inf)):
-        tables = (G, t, gb, (R, rtail if t is tail else np.full_like(rtail, np.inf)))
+        tables = (G, t, gb, (R, rtail if t is tail else np.full_like(rtail, np.inf)), ft)
         p = np.zeros((10,) + mask.shape)
         CO.collective_chain((mask, ul, ur, True, lid, w), coef, tables, blocks, (s.shear(), 0.0), s.collective,
                             np.random.default_rng(3), st["u"].copy(), (0, 10, 1), p, np.zeros((100, CO.N_STAT)))

@@ -10,6 +10,7 @@
   cone engine (``auto``) or are refused (``table``) with one clear line.
 """
 
+import math
 import pathlib
 import sys
 import warnings
@@ -19,7 +20,7 @@ import pytest
 from scipy import stats
 
 from granlp import Problem, check, heap, slab
-from granlp.errors import InvalidParameterError
+from granlp.errors import InvalidParameterError, NetworkViolationError
 from granlp.samplers import _hitrun as H
 from granlp.samplers.uniform import ConvergenceWarning, UniformSampler, free_parameters
 
@@ -39,7 +40,7 @@ def _chain(pr, tail=None, sweeps=6, seed=2, coordinates="auto", row_moves="auto"
     s = UniformSampler(pr, chains=1, engine="table", coordinates=coordinates, row_moves=row_moves)
     st = s.start_chain(np.random.SeedSequence(1))
     s.advance(st, 0, 0)  # builds the tables
-    (G, t, gb, (R, rtail)), blocks = s._tables
+    (G, t, gb, (R, rtail), ft), blocks = s._tables
     if near is not None:
         blocks = blocks[:4] + (near,)
     if tail is not None:
@@ -47,7 +48,7 @@ def _chain(pr, tail=None, sweeps=6, seed=2, coordinates="auto", row_moves="auto"
     mask, ul, ur, cyclic, lid, w, coef = s._static
     u = st["u"].copy()
     out = np.zeros((sweeps,) + mask.shape)
-    H.table_chain((mask, ul, ur, True, lid, w), coef, (G, t, gb, (R, rtail)), blocks,
+    H.table_chain((mask, ul, ur, True, lid, w), coef, (G, t, gb, (R, rtail), ft), blocks,
                   (s.shear(), 0.0), np.random.default_rng(seed), u, (0, sweeps, 1), out)
     return out, s
 
@@ -67,23 +68,21 @@ def test_certificate_skips_only_rows_that_cannot_bound_the_chord(coordinates, ro
 
 
 @pytest.mark.parametrize("near", [1, 5, 32, 100])
-def test_near_field_updates_are_the_logged_moves(near):
-    # a move's change added at once to its near rows instead of logged: with the
-    # certificate off every bead is brought up to date before each move reads it, so
-    # the additions come in the same order and the chain is the all-logged one (near = 0)
-    # bit for bit; a wrong split between near and logged moves would count a move twice
-    # or not at all.  With the certificate on, a bead's near and logged moves may be
-    # added in another order: the same chain to rounding over the first sweep (about
-    # 1e-9 here; later sweeps amplify the last bits through chord ends set by laws of
-    # small response, so they are compared only with the certificate off)
+def test_near_field_and_row_sync_are_the_logged_moves(near):
+    # a move's change added at once to its near rows, and the block's moves added to the row
+    # `near` below each finished row mode by mode, instead of summed from the log: the same
+    # chain to rounding over the first sweep (about 1e-9 here; later sweeps amplify the last
+    # bits through chord ends set by laws of small response).  Which rows the certificate
+    # passes over changes no value the chain reads: with it off (every row of every cone
+    # bounded law by law) the chain is the same bit for bit, at every near field
     pr = Problem.create(slab(15, 120), 0.4)
-    logged, s = _chain(pr, tail=np.inf, near=0, coordinates="fitted", sweeps=3)
+    logged, s = _chain(pr, tail=np.inf, near=0, coordinates="fitted", sweeps=1)
     assert s._tables[1][4] > 0  # the fitted coordinates' default near field
-    got, _ = _chain(pr, tail=np.inf, near=near, coordinates="fitted", sweeps=3)
-    assert np.array_equal(got, logged)
-    first, _ = _chain(pr, near=near, coordinates="fitted", sweeps=1)
-    np.testing.assert_allclose(first[0], logged[0], rtol=0, atol=1e-7)
-    assert not np.array_equal(logged[0], logged[-1])
+    fast, _ = _chain(pr, near=near, coordinates="fitted", sweeps=3)
+    slow, _ = _chain(pr, tail=np.inf, near=near, coordinates="fitted", sweeps=3)
+    assert np.array_equal(fast, slow)
+    np.testing.assert_allclose(fast[0], logged[0], rtol=0, atol=1e-7)
+    assert not np.array_equal(fast[0], fast[-1])
 
 
 def test_tabulated_response_is_the_layer_recursion():
@@ -114,6 +113,114 @@ def test_tabulated_response_is_the_layer_recursion():
     assert np.all(np.diff(tail) <= 0) and tail[0] > 0
 
 
+
+
+def _block_of_moves(s, rows, seed):
+    # random moves on a block of rows from row 0, as table_sweep makes them: one per bead on
+    # average, t of either sign; returns the log and, after each row, the far-field state
+    (G, tail, gb, rtab, ft), blocks = s._tables
+    lam, CE, AV, OM, P, cls, weight, wce = ft[:8]
+    W = G.shape[1] // (2 * H.N_LAW)
+    rng = np.random.default_rng(seed)
+    c = np.zeros((W, 4), dtype=complex)
+    nrm = np.zeros(H.N_FAR_CLASS)
+    lz, li, lt, states = [], [], [], []
+    for r in range(rows):
+        if r:
+            H._far_down(lam, c, cls, weight, nrm)
+        n0 = len(lt)
+        for _ in range(W):
+            lz.append(r)
+            li.append(int(rng.integers(W)))
+            lt.append(float(rng.normal(0.0, 12.0)))
+        H._far_row(c, CE, OM, np.array(li), np.array(lt), n0, len(lt))
+        H._far_norms(c, cls, weight, nrm)
+        states.append((c.copy(), nrm.copy(), float(np.abs(lt).sum())))
+    return np.array(lz), np.array(li), np.array(lt), states
+
+
+def _effect(G, lz, li, lt, D, W):
+    # the exact change of every law of every row by the logged moves, from the response table
+    eff = np.zeros((D, W, H.N_LAW))
+    for z0, i0, t in zip(lz, li, lt):
+        for z in range(z0, D):
+            eff[z] += t * G[z - z0].reshape(2 * W, H.N_LAW)[W - i0:2 * W - i0]
+    return eff
+
+
+@pytest.mark.parametrize("shape,coordinates", [((15, 150), "fitted"), ((9, 80), "fitted"), ((15, 80), "charge")])
+def test_far_field_bound_covers_the_block_of_moves(shape, coordinates):
+    # the bound in eigen-coordinates of what a block's moves changed in the rows d or more
+    # below its last row is at least the true change (from the response table), for every
+    # d, and several times tighter than sum |t| tail[d] once the block has a few rows; the
+    # envelope of the stop test bounds both it and tail from every depth on
+    s = UniformSampler(Problem.create(slab(*shape), 0.4), chains=1, engine="table", coordinates=coordinates)
+    s.advance(s.start_chain(np.random.SeedSequence(1)), 0, 0)
+    (G, tail, gb, rtab, ft), blocks = s._tables
+    P, (rho, floor), kap = ft[4], ft[8], ft[9]
+    D, W = shape[1], shape[0]
+    assert np.all(np.isfinite(P)) and np.all(np.isfinite(kap))
+    rows = 12
+    lz, li, lt, states = _block_of_moves(s, rows, seed=3)
+    ratios = []
+    for r in (0, 3, rows - 1):
+        upto = lz <= r
+        eff = np.abs(_effect(G, lz[upto], li[upto], lt[upto], D, W)).max(axis=(1, 2))
+        c, nrm, tsum = states[r]
+        for d in range(D - r):
+            true = eff[r + d:].max()
+            far = P[d] @ nrm
+            assert true <= far * (1 + 1e-9) + 1e-12, (r, d, true, far)
+            assert np.all(tail[d:] <= kap[d] * rho ** np.arange(d, D) * (1 + 1e-12) + floor)
+            assert far - P[d, 0] * nrm[0] <= (nrm[1:].sum() / W) * rho ** d * (1 + 1e-12)
+            if r == rows - 1 and 0 < d < 60:
+                ratios.append(far / (tsum * tail[d]))
+    assert np.median(ratios) < 0.5, np.median(ratios)
+    assert states[-1][1][0] < 1e-9  # the conserved components: rounding only
+
+
+def test_row_sync_adds_the_block_of_moves():
+    # the change added to the row `near` below a finished row, mode by mode, is the change the
+    # logged moves made there (summed from the response table), to rounding
+    shape = (15, 120)
+    s = UniformSampler(Problem.create(slab(*shape), 0.4), chains=1, engine="table", coordinates="fitted")
+    s.advance(s.start_chain(np.random.SeedSequence(1)), 0, 0)
+    (G, tail, gb, rtab, ft), blocks = s._tables
+    lam, CE, AV, OM = ft[:4]
+    W, D = shape
+    lz, li, lt, states = _block_of_moves(s, 10, seed=4)
+    for near in (1, 7, 32):
+        AVn = H._far_sync_map(lam, AV, near)
+        for r in (0, 9):
+            S = np.zeros((D, H.N_LAW * W))
+            H._far_sync(AVn, states[r][0], OM, r + near, S, np.zeros((D, W)), np.zeros(D),
+                        np.zeros((W, H.N_LAW), dtype=complex))
+            upto = lz <= r
+            want = _effect(G, lz[upto], li[upto], lt[upto], D, W)[r + near].reshape(-1)
+            np.testing.assert_allclose(S[r + near], want, rtol=0, atol=1e-9 * np.abs(lt).sum())
+            assert np.abs(want).max() > 1e-6
+
+
+def test_too_small_far_field_bound_is_caught_by_the_checker(monkeypatch):
+    # the far-field bound scaled down 1000 times lets walks stop above laws that bound the
+    # chord: the chords are too long, the chains leave the polytope and the shared checker
+    # refuses the networks (the unscaled run is clean)
+    real = H.far_tables
+
+    def scaled(*args):
+        t = list(real(*args))
+        t[4] = t[4] * 1e-3
+        t[9] = t[9] * 1e-3
+        return tuple(t)
+
+    def run():
+        s = UniformSampler(Problem.create(slab(15, 150), 0.4), chains=2, thin=15 * 150, burn_in=20 * 15 * 150)
+        return _quiet_run(s, 20, 1)
+
+    assert len(run()) == 20
+    monkeypatch.setattr(H, "far_tables", scaled)
+    with pytest.raises(NetworkViolationError):
+        run()
 
 
 @pytest.mark.parametrize("shape,mu", [((2, 3), 0.4), ((3, 3), 0.3), ((3, 4), 0.5)])

@@ -231,7 +231,7 @@ def collective_chain(grid, coef, tables, blocks, move, coll, rng, u, counts, out
                 nrec += 1
                 zmin = min(zmin, r)
             H.law_slacks(coef, f, zmin, work[0], work[1], work[2])
-            H.suffix_min(work[2], 0, work[9])  # from the top: every row's suffix reaches the moved rows
+            H.suffix_min(work[2], 0, work[3])  # from the top: every row's suffix reaches the moved rows
         if sweep >= n_burn and (sweep - n_burn + 1) % thin == 0:
             out_p[kept] = f[0]
             kept += 1

@@ -58,8 +58,8 @@ from ..equations import N_VCOEF, vertex_split
 
 __all__ = ["forward", "min_slack", "hitrun_step", "coordinate_step", "run_chain", "chain_kernel", "frictionless_kernel",
            "bead_coefficients", "N_COEF", "HITRUN", "COORDINATE", "MIXED", "forward_sheared", "sheared_of_p",
-           "response_tables", "row_tables", "row_moves", "law_slacks", "suffix_min", "table_sweep", "table_start", "table_chain", "N_LAW", "CERT_MARGIN",
-           "chord_point", "NO_KERNEL"]
+           "response_tables", "row_tables", "far_tables", "row_moves", "law_slacks", "suffix_min", "table_sweep", "table_start", "table_chain", "N_LAW", "CERT_MARGIN",
+           "chord_point", "NO_KERNEL", "N_FAR_CLASS", "FAR_CLASS_EDGES", "FAR_SLACK", "FAR_MAX_COND"]
 
 #: Direction kinds of :func:`run_chain`.
 HITRUN, COORDINATE, MIXED = 0, 1, 2
@@ -678,6 +678,219 @@ def row_tables(mask, ul, ur, coef, shear, enabled=True):
     return np.ascontiguousarray(law.mean(axis=1)), _tail(law)
 
 
+#: Decay classes of the far-field bound of :func:`table_sweep` (:func:`far_tables`): the eigenvalues
+#: ``lam`` of the one-row maps of all lateral modes, by ``|lam| >= 1`` (what the rows conserve), and
+#: then at least 0.95, 0.9, 0.8, 0.6 and below; each class is bounded by its largest ``|lam|``.
+FAR_CLASS_EDGES = (0.95, 0.9, 0.8, 0.6)
+N_FAR_CLASS = len(FAR_CLASS_EDGES) + 2
+#: Relative allowance of the far-field bound for rounding in the eigen-coordinates (in units of the
+#: logged moves' own bound ``sum |t| tail``), and the largest condition number of a mode's eigenvectors
+#: with which the bound is used (beyond it, :func:`far_tables` disables it).
+FAR_SLACK = 1e-10
+FAR_MAX_COND = 1e6
+#: Allowance, in bead weights, for the conserved components of a block's moves (zero but for rounding) in
+#: the envelope stop test of :func:`table_sweep`, which is used while they stay below it.
+FAR_ENV_ABS = 1e-8
+
+
+def _row_transfer(mask, ul, ur, coef, shear):
+    """The one-row map of a change of ``y = (q1, q2, s1, s2)`` and a move's own change of ``y``.
+
+    Returns ``(T, e)``: ``T`` of shape ``(width, 4, 4)``, ``T[c]`` the change of
+    ``y`` of the bead ``c`` columns to the right one row below, per unit change of
+    ``y`` of one bead, with ``u`` unchanged below (the recursion of
+    :func:`forward_sheared` with ``w = 0`` and no lid, which passes down only ``y``);
+    ``e`` (4,), the change of a bead's own ``y`` per unit move of its ``u``.  On a
+    regular cyclic slab neither depends on the row (every row but the top one has the
+    same neighbours).
+    """
+    D, W = mask.shape
+    zr = 1 if D > 1 else 0  # the second row: its neighbours are those of every row below the top
+    m2 = np.ones((2, W), dtype=mask.dtype)
+    l2 = np.ascontiguousarray(np.stack([ul[zr]] * 2))
+    r2 = np.ascontiguousarray(np.stack([ur[zr]] * 2))
+    T = np.zeros((W, 4, 4))
+    for c in range(4):
+        f = tuple(np.zeros((2, W)) for _ in range(5))
+        f[1 + c][0, 0] = 1.0
+        forward_sheared(m2, l2, r2, np.zeros(W), 0.0, coef, shear, np.zeros((2, W)), 1, f)
+        T[:, :, c] = np.stack([x[1] for x in f[1:]], axis=1)
+    f = tuple(np.zeros((2, W)) for _ in range(5))
+    du = np.zeros((2, W))
+    du[1, 0] = 1.0
+    forward_sheared(m2, l2, r2, np.zeros(W), 0.0, coef, shear, du, 1, f)
+    return T, np.array([x[1, 0] for x in f[1:]])
+
+
+def _law_map(coef):
+    """The six law values of a bead as a linear map of its ``y = (q1, q2, s1, s2)``, shape (N_LAW, 4)."""
+    a1, b1, a2, b2 = (float(x) for x in coef[:4])
+    return np.array([[-a1, 0, 1, 0], [b1, 0, -1, 0], [0, -a2, 0, 1], [0, b2, 0, -1], [1, 0, 0, 0], [0, 1, 0, 0]])
+
+
+def far_tables(mask, ul, ur, coef, shear, tail):
+    """Tables of the far-field bound of :func:`table_sweep`: a block's moves in the eigen-coordinates of the rows.
+
+    The moves made so far in a block of rows (all in rows ``<= r``) change the rows
+    below ``r`` only through the change ``dy`` of ``y = (q1, q2, s1, s2)`` of row
+    ``r``.  The slab being regular and cyclic, each lateral Fourier mode ``m`` of
+    ``dy`` (``dy_m = sum_i dy(i) exp(-2 pi i m i / width)``) goes one row down by
+    its own 4 x 4 matrix ``F[m] = V[m] diag(lam[m]) V[m]^-1``.  In the coordinates
+    ``c = V^-1 dy`` a row down multiplies ``c[m, j]`` by ``lam[m, j]``, and a move
+    ``t`` at column ``i`` adds ``t exp(-2 pi i m i / width) V[m]^-1 e`` (``e``, the
+    move's change of its own bead's ``y`` per unit ``t``).  The change of law ``k``
+    of bead ``(r + d, j)`` is ``(1/width) sum_m exp(2 pi i m j / width) sum_j'
+    (A V[m])_{k j'} lam[m, j']^d c[m, j']`` (``A``, the six law values as a linear
+    map of ``y``), so at most ``(1/width) sum |c[m, j]| a[m, j] |lam[m, j]|^d`` with
+    ``a[m, j] = max_k |(A V[m])_{k j}|``.  The moves of random sign cancel in ``c``
+    and each direction decays at its own rate, which makes this bound several times
+    tighter than ``sum |t| tail[d]``.  Every non-conserved class decays at least like
+    ``rho^d``, ``rho`` the largest of their ``|lam|``, and so does ``tail`` from any
+    ``d0`` on (``tail[d] <= kap[d0] rho^d + floor``, ``floor`` the rounding level of the
+    table's deepest rows): the envelope of the walk's stop test (:func:`table_sweep`).
+    What the rows conserve (``|lam| = 1`` in
+    ``m = 0``: the row sums of the vertical and horizontal forces, and a mode of
+    eigenvalue -1) no move changes: those ``c`` are 0 but for rounding and are
+    bounded without decay.
+
+    Returns
+    -------
+    tuple
+        ``(lam, CE, AV, OM, P, cls, weight, wce, env, kap, rinv)``: ``lam`` (width, 4) complex; ``CE = V^-1 e``
+        (width, 4) complex; ``AV`` (width, N_LAW, 4) complex, ``A V[m]``;
+        ``OM[i, m] = exp(-2 pi i m i / width)``; ``P[d, k] = |lam_k|^d / width``
+        (depth, :data:`N_FAR_CLASS`), ``lam_k`` the largest ``|lam|`` of class ``k``
+        (growing ones counted at the slab's depth); ``cls`` (width, 4), the class of
+        each direction, ``weight`` its ``a``; ``wce[k]``, the sum of ``a |V^-1 e|`` over
+        class ``k`` (what one unit move can add to the class's norm); ``env = (rho,
+        floor)``, ``kap`` (depth,) and ``rinv[d] = rho^-d`` of the envelope.  ``P`` is infinite when an eigenvector basis
+        is worse conditioned than :data:`FAR_MAX_COND` (the bound is then not used).
+        Units: bead weights per unit change of ``y``.
+    """
+    D, W = mask.shape
+    T, e = _row_transfer(mask, ul, ur, coef, shear)
+    ks = np.arange(W)
+    OM = np.exp(-2j * np.pi * np.outer(ks, ks) / W)
+    F = np.einsum("cab,cm->mab", T.astype(complex), OM)
+    A = _law_map(coef)
+    lam, V = np.linalg.eig(F)
+    usable = bool(np.all(np.linalg.cond(V) < FAR_MAX_COND))
+    CE = np.linalg.solve(V, np.broadcast_to(e.astype(complex), (W, 4))[..., None])[..., 0]
+    AV = np.einsum("ka,mab->mkb", A, V)
+    rho = np.abs(lam)
+    weight = np.abs(AV).max(axis=1) * np.maximum(rho, 1.0) ** max(D - 1, 0)  # growing directions at the depth
+    edges = np.array((1.0 - 1e-9,) + FAR_CLASS_EDGES)
+    cls = np.searchsorted(-edges, -rho, side="right").astype(np.int64)  # 0: |lam| >= 1, then by the edges
+    top = np.zeros(N_FAR_CLASS)
+    for k in range(N_FAR_CLASS):
+        if (cls == k).any():
+            top[k] = min(rho[cls == k].max(), 1.0)
+    P = top[None, :] ** np.arange(D)[:, None] / W
+    rho = max(float(top[1:].max()), 1e-3)
+    d = np.arange(D, dtype=float)
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        rinv = rho ** -d
+        # tail[d] <= kap[d0] rho^d + floor for d >= d0: below 1e-14 of its first row the table is at
+        # the level of the recursion's rounding, which the conserved modes carry down undamped
+        low = tail < 1e-14 * tail[0]
+        dstar = int(np.argmax(low)) if low.any() else D
+        floor = float(tail[dstar:].max()) if dstar < D else 0.0
+        ratio = np.where(d < dstar, tail * rinv, 0.0)
+        kap = np.maximum.accumulate(ratio[::-1])[::-1]
+    if not usable:
+        P[:] = np.inf
+    if not usable or not np.all(np.isfinite(kap[:dstar])):
+        kap[:] = np.inf
+    wce = np.array([(weight * np.abs(CE))[cls == k].sum() for k in range(N_FAR_CLASS)])
+    out = (lam, CE, AV, OM, P, cls, weight, wce, np.array([rho, floor]), kap, rinv)
+    return tuple(np.ascontiguousarray(x) for x in out)
+
+
+@numba.njit(cache=True)
+def _envelope_min(mrow, a, lr, eps, hmin):
+    # hmin[z] = min over z' >= z of (mrow[z'] - eps) rho^-(z' - a), lr = -log(rho), the factor capped at e^700
+    m = math.inf
+    for z in range(mrow.shape[0] - 1, a - 1, -1):
+        m = min(m, (mrow[z] - eps) * math.exp(min(lr * (z - a), 700.0)))
+        hmin[z] = m
+
+
+@numba.njit(cache=True)
+def _far_norms(c, cls, weight, nrm):
+    # nrm[k] = sum of weight |c| over the directions of class k
+    W = c.shape[0]
+    for k in range(nrm.shape[0]):
+        nrm[k] = 0.0
+    for m in range(W):
+        for j in range(4):
+            x = c[m, j]
+            nrm[cls[m, j]] += weight[m, j] * math.sqrt(x.real * x.real + x.imag * x.imag)
+
+
+@numba.njit(cache=True)
+def _far_row(c, CE, OM, li, lt, n0, n1):
+    # add the logged moves n0 .. n1-1 (one row's) to the block's eigen-coordinates c (width, 4)
+    W = c.shape[0]
+    for n in range(n0, n1):
+        t = lt[n]
+        i0 = li[n]
+        for m in range(W):
+            w = t * OM[i0, m]
+            for j in range(4):
+                c[m, j] += w * CE[m, j]
+
+
+@numba.njit(cache=True)
+def _far_down(lam, c, cls, weight, nrm):
+    # the block's change of y one row down (no move in the new row yet), and its norms
+    W = c.shape[0]
+    for m in range(W):
+        for j in range(4):
+            c[m, j] *= lam[m, j]
+    _far_norms(c, cls, weight, nrm)
+
+
+@numba.njit(cache=True)
+def _far_sync_map(lam, AV, near):
+    # AVn[m, k, j] = (A V[m])_{kj} lam[m, j]^near: the laws `near` rows below per unit eigen-coordinate
+    W = lam.shape[0]
+    AVn = np.empty((W, N_LAW, 4), dtype=np.complex128)
+    for m in range(W):
+        for j in range(4):
+            p = lam[m, j] ** near
+            for k in range(N_LAW):
+                AVn[m, k, j] = AV[m, k, j] * p
+    return AVn
+
+
+@numba.njit(cache=True)
+def _far_sync(AVn, c, OM, z, S, mbead, mrow, v):
+    # add the block's moves so far (c, at the row `near` above z) to the law values of row z, exactly
+    # (to rounding), with its bead and row minima; v: scratch (width, N_LAW)
+    W = c.shape[0]
+    for m in range(W):
+        for k in range(N_LAW):
+            x = 0.0j
+            for j in range(4):
+                x += AVn[m, k, j] * c[m, j]
+            v[m, k] = x
+    inv = 1.0 / W
+    mr = math.inf
+    for j in range(W):
+        mb = math.inf
+        for k in range(N_LAW):
+            x = 0.0
+            for m in range(W):
+                w = OM[j, m]
+                x += v[m, k].real * w.real + v[m, k].imag * w.imag  # Re(v conj(OM)): exp(+2 pi i m j / W)
+            g = S[z, N_LAW * j + k] + x * inv
+            S[z, N_LAW * j + k] = g
+            mb = min(mb, g)
+        mbead[z, j] = mb
+        mr = min(mr, mb)
+    mrow[z] = mr
+
+
 @numba.njit(cache=True)
 def row_moves(rtab, a, b, S, mins, u, overrelax, rng, scratch):
     """Exact moves of whole rows ``a .. b - 1`` (:func:`row_tables`), one per row, top to bottom; returns the stuck ones.
@@ -812,11 +1025,12 @@ def law_slacks(coef, f, z_from, S, mbead, mrow):
 
 
 @numba.njit(cache=True)
-def _sync_bead(G, z, i, S, lz, li, lt, start, stop, W):
-    # apply the logged moves start .. stop-1 (all at rows <= z) to bead (z, i); returns its smallest law value
+def _bead_now(G, z, i, src, lz, li, lt, n0, n1, W, out):
+    # the law values src[z] of bead (z, i) with the logged moves n0 .. n1-1 (all at rows <= z) added,
+    # written to out[z] (src may be out); returns their minimum
     b = N_LAW * i
-    x0, x1, x2, x3, x4, x5 = S[z, b], S[z, b + 1], S[z, b + 2], S[z, b + 3], S[z, b + 4], S[z, b + 5]
-    for k in range(start, stop):
+    x0, x1, x2, x3, x4, x5 = src[z, b], src[z, b + 1], src[z, b + 2], src[z, b + 3], src[z, b + 4], src[z, b + 5]
+    for k in range(n0, n1):
         t = lt[k]
         g = G[z - lz[k]]
         o = N_LAW * (W - li[k]) + b
@@ -826,8 +1040,124 @@ def _sync_bead(G, z, i, S, lz, li, lt, start, stop, W):
         x3 += t * g[o + 3]
         x4 += t * g[o + 4]
         x5 += t * g[o + 5]
-    S[z, b], S[z, b + 1], S[z, b + 2], S[z, b + 3], S[z, b + 4], S[z, b + 5] = x0, x1, x2, x3, x4, x5
+    out[z, b], out[z, b + 1], out[z, b + 2], out[z, b + 3], out[z, b + 4], out[z, b + 5] = x0, x1, x2, x3, x4, x5
     return min(min(min(x0, x1), min(x2, x3)), min(x4, x5))
+
+
+@numba.njit(cache=True)
+def _sweep_group(a, b, tables, blocks, vals, cache, log, far, u, rng, overrelax):
+    # the coordinate moves of the rows a .. b-1 of table_sweep; returns the stuck moves
+    G, tail, gbead, rtab, ftab = tables
+    lam, CE, AV, OM, P, cls, weight, wce, env, kap, rinv = ftab
+    rows, first, bz, bi, near = blocks
+    S, mbead, mrow, smin, hmin = vals
+    lz, li, lt = log
+    C, cmin, cn, ccts, cg, gid = cache
+    g = gid[0]
+    AVn, ce, nrm, vs, lr = far
+    D, W = mbead.shape
+    c1 = 1.0 + CERT_MARGIN
+    floor = env[1]
+    stuck = 0
+    nlog = 0
+    tsum = 0.0
+    ce[:, :] = 0.0
+    nrm[:] = 0.0
+    for r in range(a, b):
+        # the modes serve the sync of row r + near and the bound of the deep rows; with no row
+        # that deep the bound falls back to sum |t| tail (the classes' norms made huge)
+        far_on = r + near < D
+        if not far_on:
+            nrm[0] = 0.0
+            nrm[1:] = 1e300
+        elif r > a:
+            _far_down(lam, ce, cls, weight, nrm)
+        nrow = nlog
+        rs = math.exp(-lr * (r - a))  # rho^(r - a)
+        j0 = first[r]
+        m = first[r + 1] - j0
+        for _ in range(m):
+            j = j0 + int(rng.random() * m)
+            if j >= j0 + m:
+                j = j0 + m - 1
+            z0 = bz[j]
+            i0 = bi[j]
+            o = W - i0
+            env_ok = nrm[0] / W <= 0.5 * FAR_ENV_ABS
+            tmin = -math.inf
+            tmax = math.inf
+            T = math.inf
+            for z in range(z0, D):
+                dz = z - z0
+                dd = max(z - r, 0)
+                lim = T * tail[dz] * c1
+                deep = dd >= near
+                lag = 0.0  # the rows above r + near are exact
+                # the stop tests can pass only if smin[z] >= lim or hmin[z] rs >= T kap[dd]
+                # (lag >= 0): only then, or in the deep rows, is the block's moves' bound needed
+                ev = env_ok and hmin[z] * rs >= T * kap[dd] * c1
+                if deep or ev or smin[z] >= lim:
+                    lag = tsum * tail[dd]
+                    pd = P[dd]
+                    fb = FAR_SLACK * lag
+                    for k in range(1, N_FAR_CLASS):
+                        fb += pd[k] * nrm[k]
+                    lag0 = min(fb + pd[0] * nrm[0], lag)
+                    if smin[z] - lag0 * c1 >= lim:
+                        break
+                    # the envelope: every row z' >= z has room for its own distance d' if
+                    # mrow[z'] - eps >= (lagE + T kap[dd]) rho^d' (table_sweep); hmin tests them all
+                    if ev and (T + tsum) * floor <= 0.5 * FAR_ENV_ABS:
+                        if hmin[z] * rs >= (min(fb * rinv[dd], tsum * kap[dd]) + T * kap[dd]) * c1:
+                            break
+                    lag = lag0 * c1 if deep else 0.0
+                if mrow[z] - lag >= lim:
+                    continue
+                grow = G[dz]
+                gb = gbead[dz]
+                for i in range(W):
+                    gi = gb[o + i]
+                    # a bead the move does not reach (a zero response: the moved row but the
+                    # moved bead, the columns outside the cone) cannot bound the chord
+                    if gi <= 0.0 or mbead[z, i] - lag >= T * gi * c1:
+                        continue
+                    src = S
+                    if deep:  # a row lacking the block's moves: its values from the cache or the log
+                        if cg[z, i] == g:
+                            if cmin[z, i] - (tsum - ccts[z, i]) * tail[dd] * c1 >= T * gi * c1:
+                                continue
+                            cmin[z, i] = _bead_now(G, z, i, C, lz, li, lt, cn[z, i], nlog, W, C)
+                        else:
+                            cmin[z, i] = _bead_now(G, z, i, S, lz, li, lt, 0, nlog, W, C)
+                            cg[z, i] = g
+                        cn[z, i] = nlog
+                        ccts[z, i] = tsum
+                        src = C
+                    base = N_LAW * i
+                    for k in range(N_LAW):
+                        g0 = src[z, base + k]
+                        g1 = grow[N_LAW * o + base + k]
+                        if g0 < abs(g1) * T:
+                            tmin, tmax = _bound(g0, g1, tmin, tmax)
+                            T = tmax if tmax > -tmin else -tmin
+            if not (tmax > tmin and math.isfinite(tmax - tmin)):
+                stuck += 1
+                continue
+            t = chord_point(tmin, tmax, overrelax, rng)
+            u[z0, i0] += t
+            _near_update(G, z0, i0, t, min(z0 + near, D), S, mbead, mrow)
+            lz[nlog] = z0
+            li[nlog] = i0
+            lt[nlog] = t
+            nlog += 1
+            tsum += abs(t)
+            if far_on:
+                for k in range(N_FAR_CLASS):  # the row's moves: by the triangle inequality until its end
+                    nrm[k] += abs(t) * wce[k]
+        if far_on:
+            _far_row(ce, CE, OM, li, lt, nrow, nlog)
+            _far_sync(AVn, ce, OM, r + near, S, mbead, mrow, vs)
+    return stuck
 
 
 @numba.njit(cache=True)
@@ -840,111 +1170,62 @@ def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
     whole polytope; after each group of rows ``rows[k] .. rows[k+1] - 1`` the network
     is recomputed from ``u`` from the group down (:func:`forward_sheared`).
 
-    A move's change of the law values ``S`` is added at once to the ``near`` rows
-    from its own (a contiguous slice of the table per row, :func:`_near_update`);
-    deeper, moves are logged (row, column, ``t``) and a bead is brought up to date
-    (:func:`_sync_bead`) only when a move needs it exactly.  Moves come row by row,
-    so the logged moves a bead of row ``z`` lacks are a prefix of the log (the rows
-    ``<= z - near``, ``lend``), all at least ``near`` rows above it.  A move walks
-    the rows of its cone keeping the chord so far, ``T = max(-tmin, tmax)``; a bead
-    whose smallest law value, less what the moves it lacks can have taken off (their
-    ``sum |t|``, from the running sums ``cts``, times ``tail[max(z - r, near)]``),
-    is at least ``T`` times its largest response (``bead``) cannot shorten the
-    chord (the skip test of :func:`_bead_bounds`); a row is passed over when the same
-    holds for its smallest values and ``tail[z - z0]``, and the walk stops where the
-    suffix minimum ``smin`` (at the start of the group, less what all the group's
-    moves can have taken off) is at least ``T tail[z - z0]``.  So the chord is the
-    one the law-by-law walk of the whole cone gives (:mod:`granlp.samplers.uniform`,
-    "Engines of the coordinate moves"); ``t`` is drawn on it by :func:`chord_point` (``move =
-    (shear, overrelax)``).  With ``near = 0`` every move is logged.
+    Law values ``S`` within a group: a move's change is added at once to the ``near``
+    rows from its own (a contiguous slice of the table per row, :func:`_near_update`),
+    and when a row ``r`` has had its moves, the change of all the group's moves so far
+    is added to row ``r + near`` at once, from their eigen-coordinates
+    (:func:`far_tables`, :func:`_far_sync`); later moves reach that row through their
+    near field.  So while the moves of row ``r`` are made, the rows above ``r + near``
+    are exact and the deeper rows lack exactly the group's moves so far, which are
+    logged (row, column, ``t``).  A move that needs the law values of a bead of such a
+    row adds them from the log (:func:`_bead_now`) into a cache ``C``, which later
+    moves continue from, leaving ``S`` as it is.
+
+    A move walks the rows of its cone keeping the chord so far, ``T = max(-tmin,
+    tmax)``.  The group's moves so far can have changed a law of a row ``d`` rows
+    below ``r`` or deeper by at most ``lag(d)``, the smaller of ``sum |t| tail[d]``
+    and the bound in eigen-coordinates of :func:`far_tables` (plus
+    :data:`FAR_SLACK` of the former).  A bead whose smallest law value (less ``lag``
+    in the deep rows, or its cached value less what the moves since can have changed)
+    is at least ``T`` times its largest response (``bead``) cannot shorten the chord
+    (the skip test of :func:`_bead_bounds`); a row is passed over when the same holds
+    for its smallest value and ``tail[z - z0]``, and the walk stops where the suffix
+    minimum ``smin`` of the law values at the start of the group, less ``lag``, is
+    at least ``T tail[z - z0]``, or where every row below has room for its own
+    distance: beyond ``d = z - r``, ``lag(d') <= L rho^d'`` and ``tail[d'] <= kap[d]
+    rho^d'`` (:func:`far_tables`, to :data:`FAR_ENV_ABS`), so a row ``z'`` whose
+    smallest value at the start of the group is at least ``(L + T kap[d])
+    rho^(z' - r)`` cannot bound the chord, and the suffix minimum of ``mrow[z']
+    rho^-(z' - a)`` (``hmin``, at the start of the group ``a``) tests them all at
+    once.  So the chord is the one the law-by-law walk of the
+    whole cone gives (:mod:`granlp.samplers.uniform`, "Engines of the coordinate
+    moves"), and which rows are passed over changes no value the chain reads;
+    ``t`` is drawn on it by :func:`chord_point` (``move = (shear, overrelax)``).
+    With ``near = 0`` no row is exact: every value read comes from the log.
 
     ``u`` is the state, ``f = (p, q1, q2, s1, s2)`` its network (exact on entry and
     on exit); ``work`` as made by :func:`table_start`.
     """
     mask, ul, ur, cyclic, lid, w = grid
-    G, tail, gbead, rtab = tables
-    rows, first, bz, bi, near = blocks
-    S, mbead, mrow, tbead, trow, abead, lz, li, lt, smin, cts, lend = work
+    rtab, ftab = tables[3], tables[4]
+    rows, near = blocks[0], blocks[4]
+    S, mbead, mrow, smin, lz, li, lt, cache = work
     shear, overrelax = move
     D, W = mask.shape
-    c1 = 1.0 + CERT_MARGIN
     stuck = 0
     scratch = (np.zeros(D), np.empty((D, N_LAW)), np.zeros(N_LAW))  # of row_moves
+    lr = -math.log(ftab[8][0])
+    far = (_far_sync_map(ftab[0], ftab[2], near), np.zeros((W, 4), dtype=np.complex128), np.zeros(N_FAR_CLASS),
+           np.zeros((W, N_LAW), dtype=np.complex128), lr)
+    hmin = np.empty(D)
     for blk in range(rows.shape[0] - 1):
         a = rows[blk]
         if rtab[0].shape[0] > 0:
             stuck += row_moves(rtab, a, rows[blk + 1], S, (mbead, mrow, smin), u, overrelax, rng, scratch)
-        nlog = 0
-        cts[0] = 0.0
-        for z in range(a, D):
-            trow[z] = 0.0
-            for i in range(W):
-                abead[z, i] = 0
-                tbead[z, i] = 0.0
-        for r in range(a, rows[blk + 1]):
-            j0 = first[r]
-            m = first[r + 1] - j0
-            for _ in range(m):
-                j = j0 + int(rng.random() * m)
-                if j >= j0 + m:
-                    j = j0 + m - 1
-                z0 = bz[j]
-                i0 = bi[j]
-                o = W - i0
-                tmin = -math.inf
-                tmax = math.inf
-                T = math.inf
-                tsum = cts[nlog]
-                for z in range(z0, D):
-                    dz = z - z0
-                    dd = z - r
-                    if dd < 0:
-                        dd = 0
-                    if smin[z] - tsum * tail[dd] * c1 >= T * tail[dz] * c1:
-                        break
-                    # the logged moves row z lacks: those of the rows <= z - near
-                    zl = z - near
-                    nl = nlog if zl >= r else (lend[zl] if zl >= a else 0)
-                    tz = cts[nl]
-                    tl = tail[dd if dd > near else near]
-                    if mrow[z] - (tz - trow[z]) * tl * c1 >= T * tail[dz] * c1:
-                        continue
-                    grow = G[dz]
-                    gb = gbead[dz]
-                    mr = math.inf
-                    tr = math.inf
-                    for i in range(W):
-                        gi = gb[o + i]
-                        # a bead the move does not reach (a zero response: the moved row but the
-                        # moved bead, the columns outside the cone) cannot bound the chord
-                        if gi > 0.0 and not (mbead[z, i] - (tz - tbead[z, i]) * tl * c1 >= T * gi * c1):
-                            if abead[z, i] < nl:
-                                mbead[z, i] = _sync_bead(G, z, i, S, lz, li, lt, abead[z, i], nl, W)
-                                abead[z, i] = nl
-                                tbead[z, i] = tz
-                            base = N_LAW * i
-                            for k in range(N_LAW):
-                                g0 = S[z, base + k]
-                                g1 = grow[N_LAW * o + base + k]
-                                if g0 < abs(g1) * T:
-                                    tmin, tmax = _bound(g0, g1, tmin, tmax)
-                                    T = tmax if tmax > -tmin else -tmin
-                        mr = min(mr, mbead[z, i])
-                        tr = min(tr, tbead[z, i])
-                    mrow[z] = mr
-                    trow[z] = tr
-                if not (tmax > tmin and math.isfinite(tmax - tmin)):
-                    stuck += 1
-                    continue
-                t = chord_point(tmin, tmax, overrelax, rng)
-                u[z0, i0] += t
-                _near_update(G, z0, i0, t, min(z0 + near, D), S, mbead, mrow)
-                lz[nlog] = z0
-                li[nlog] = i0
-                lt[nlog] = t
-                cts[nlog + 1] = cts[nlog] + abs(t)
-                nlog += 1
-            lend[r] = nlog
+        _envelope_min(mrow, a, lr, FAR_ENV_ABS, hmin)
+        cache[5][0] += 1
+        stuck += _sweep_group(a, rows[blk + 1], tables, blocks, (S, mbead, mrow, smin, hmin), cache, (lz, li, lt),
+                              far, u, rng, overrelax)
         forward_sheared(mask, ul, ur, lid, w, coef, shear, u, a, f)
         law_slacks(coef, f, a, S, mbead, mrow)
         suffix_min(mrow, a, smin)
@@ -986,10 +1267,12 @@ def suffix_min(mrow, z_from, smin):
 def table_start(grid, coef, shear, blocks, u):
     """The exact network ``f = (p, q1, q2, s1, s2)`` of the sheared state ``u`` and the work arrays of :func:`table_sweep`.
 
-    ``work = (S, mbead, mrow, tbead, trow, abead, lz, li, lt, smin, cts, lend)``: the
-    law values of ``f`` with their bead and row minima (:func:`law_slacks`) and suffix
-    minima (:func:`suffix_min`), and the move log, as long as the largest block's moves,
-    with its running sums of ``|t|`` and where each row's moves end.
+    ``work = (S, mbead, mrow, smin, lz, li, lt, cache)``: the law values of ``f`` with
+    their bead and row minima (:func:`law_slacks`) and suffix minima
+    (:func:`suffix_min`), the move log (row, column, ``t``), as long as the largest
+    group's moves, and the cache of the deep rows' law values ``(C, cmin, cn, ccts,
+    cg, gid)``: values, their minimum per bead, the log length and ``sum |t|`` they
+    include, the group they belong to, and the current group's number.
     """
     mask, ul, ur, cyclic, lid, w = grid
     rows, first, bz, bi, near = blocks
@@ -998,12 +1281,13 @@ def table_start(grid, coef, shear, blocks, u):
     mlog = 1
     for k in range(rows.shape[0] - 1):
         mlog = max(mlog, first[rows[k + 1]] - first[rows[k]])
-    work = (np.zeros((D, N_LAW * W)), np.zeros((D, W)), np.zeros(D), np.zeros((D, W)), np.zeros(D),
-            np.zeros((D, W), dtype=np.int64), np.zeros(mlog, dtype=np.int64), np.zeros(mlog, dtype=np.int64),
-            np.zeros(mlog), np.full(D, math.inf), np.zeros(mlog + 1), np.zeros(D, dtype=np.int64))
+    cache = (np.zeros((D, N_LAW * W)), np.zeros((D, W)), np.zeros((D, W), dtype=np.int64), np.zeros((D, W)),
+             np.full((D, W), -1, dtype=np.int64), np.zeros(1, dtype=np.int64))
+    work = (np.zeros((D, N_LAW * W)), np.zeros((D, W)), np.zeros(D), np.full(D, math.inf),
+            np.zeros(mlog, dtype=np.int64), np.zeros(mlog, dtype=np.int64), np.zeros(mlog), cache)
     forward_sheared(mask, ul, ur, lid, w, coef, shear, u, 0, f)
     law_slacks(coef, f, 0, work[0], work[1], work[2])
-    suffix_min(work[2], 0, work[9])
+    suffix_min(work[2], 0, work[3])
     return f, work
 
 

@@ -1034,7 +1034,8 @@ class UniformSampler(ChainSampler):
             rows = np.r_[np.arange(0, D, TABLE_BLOCK_ROWS[self.coordinates_used]), D].astype(np.int64)
             first = np.searchsorted(bz, np.arange(D + 1)).astype(np.int64)
             rtab = H.row_tables(mask, ul, ur, coef, shear, self.row_moves_used())
-            self._tables = (H.response_tables(mask, ul, ur, coef, shear) + (rtab,),
+            resp = H.response_tables(mask, ul, ur, coef, shear)
+            self._tables = (resp + (rtab, H.far_tables(mask, ul, ur, coef, shear, resp[1])),
                             (rows, first, bz, bi, TABLE_NEAR_ROWS[self.coordinates_used]))
         tables, blocks = self._tables
         u = state.get("u")
