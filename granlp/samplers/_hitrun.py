@@ -789,7 +789,7 @@ def far_tables(mask, ul, ur, coef, shear, tail):
     rho = max(float(top[1:].max()), 1e-3)
     d = np.arange(D, dtype=float)
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-        rinv = rho ** -d
+        rinv = np.minimum(rho ** -d, 1e300)
         # tail[d] <= kap[d0] rho^d + floor for d >= d0: below 1e-14 of its first row the table is at
         # the level of the recursion's rounding, which the conserved modes carry down undamped
         low = tail < 1e-14 * tail[0]
@@ -807,11 +807,11 @@ def far_tables(mask, ul, ur, coef, shear, tail):
 
 
 @numba.njit(cache=True)
-def _envelope_min(mrow, a, lr, eps, hmin):
-    # hmin[z] = min over z' >= z of (mrow[z'] - eps) rho^-(z' - a), lr = -log(rho), the factor capped at e^700
+def _envelope_min(mrow, a, rinv, eps, hmin):
+    # hmin[z] = min over z' >= z of (mrow[z'] - eps) rho^-(z' - a), rinv[d] = rho^-d (capped: smaller, safe)
     m = math.inf
     for z in range(mrow.shape[0] - 1, a - 1, -1):
-        m = min(m, (mrow[z] - eps) * math.exp(min(lr * (z - a), 700.0)))
+        m = min(m, (mrow[z] - eps) * rinv[z - a])
         hmin[z] = m
 
 
@@ -1064,13 +1064,12 @@ def _sweep_group(a, b, tables, blocks, vals, cache, log, far, u, rng, overrelax)
     ce[:, :] = 0.0
     nrm[:] = 0.0
     for r in range(a, b):
-        # the modes serve the sync of row r + near and the bound of the deep rows; with no row
-        # that deep the bound falls back to sum |t| tail (the classes' norms made huge)
+        # the modes serve the sync of row r + near and the bound of the deep rows (none with no
+        # row that deep); in a group of one row they add nothing to sum |t| tail (the row's own
+        # moves enter them by the triangle inequality), so the bound is that alone
         far_on = r + near < D
-        if not far_on:
-            nrm[0] = 0.0
-            nrm[1:] = 1e300
-        elif r > a:
+        use_far = far_on and b - a > 1
+        if far_on and r > a:
             _far_down(lam, ce, cls, weight, nrm)
         nrow = nlog
         rs = math.exp(-lr * (r - a))  # rho^(r - a)
@@ -1083,7 +1082,7 @@ def _sweep_group(a, b, tables, blocks, vals, cache, log, far, u, rng, overrelax)
             z0 = bz[j]
             i0 = bi[j]
             o = W - i0
-            env_ok = nrm[0] / W <= 0.5 * FAR_ENV_ABS
+            env_ok = use_far and nrm[0] / W <= 0.5 * FAR_ENV_ABS
             tmin = -math.inf
             tmax = math.inf
             T = math.inf
@@ -1098,11 +1097,14 @@ def _sweep_group(a, b, tables, blocks, vals, cache, log, far, u, rng, overrelax)
                 ev = env_ok and hmin[z] * rs >= T * kap[dd] * c1
                 if deep or ev or smin[z] >= lim:
                     lag = tsum * tail[dd]
-                    pd = P[dd]
-                    fb = FAR_SLACK * lag
-                    for k in range(1, N_FAR_CLASS):
-                        fb += pd[k] * nrm[k]
-                    lag0 = min(fb + pd[0] * nrm[0], lag)
+                    lag0 = lag
+                    fb = math.inf
+                    if use_far:
+                        pd = P[dd]
+                        fb = FAR_SLACK * lag
+                        for k in range(1, N_FAR_CLASS):
+                            fb += pd[k] * nrm[k]
+                        lag0 = min(fb + pd[0] * nrm[0], lag)
                     if smin[z] - lag0 * c1 >= lim:
                         break
                     # the envelope: every row z' >= z has room for its own distance d' if
@@ -1151,10 +1153,10 @@ def _sweep_group(a, b, tables, blocks, vals, cache, log, far, u, rng, overrelax)
             lt[nlog] = t
             nlog += 1
             tsum += abs(t)
-            if far_on:
+            if use_far:
                 for k in range(N_FAR_CLASS):  # the row's moves: by the triangle inequality until its end
                     nrm[k] += abs(t) * wce[k]
-        if far_on:
+        if far_on and r < b - 1:  # after the group's last row nothing reads row r + near before the recomputation
             _far_row(ce, CE, OM, li, lt, nrow, nlog)
             _far_sync(AVn, ce, OM, r + near, S, mbead, mrow, vs)
     return stuck
@@ -1185,7 +1187,9 @@ def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
     tmax)``.  The group's moves so far can have changed a law of a row ``d`` rows
     below ``r`` or deeper by at most ``lag(d)``, the smaller of ``sum |t| tail[d]``
     and the bound in eigen-coordinates of :func:`far_tables` (plus
-    :data:`FAR_SLACK` of the former).  A bead whose smallest law value (less ``lag``
+    :data:`FAR_SLACK` of the former; the current row's own moves enter it by the
+    triangle inequality until the row ends, when its coordinates are updated).  The
+    walk of one group is :func:`_sweep_group`.  A bead whose smallest law value (less ``lag``
     in the deep rows, or its cached value less what the moves since can have changed)
     is at least ``T`` times its largest response (``bead``) cannot shorten the chord
     (the skip test of :func:`_bead_bounds`); a row is passed over when the same holds
@@ -1222,7 +1226,8 @@ def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
         a = rows[blk]
         if rtab[0].shape[0] > 0:
             stuck += row_moves(rtab, a, rows[blk + 1], S, (mbead, mrow, smin), u, overrelax, rng, scratch)
-        _envelope_min(mrow, a, lr, FAR_ENV_ABS, hmin)
+        if rows[blk + 1] - a > 1:  # (a group of one row uses sum |t| tail alone: _sweep_group)
+            _envelope_min(mrow, a, ftab[10], FAR_ENV_ABS, hmin)
         cache[5][0] += 1
         stuck += _sweep_group(a, rows[blk + 1], tables, blocks, (S, mbead, mrow, smin, hmin), cache, (lz, li, lt),
                               far, u, rng, overrelax)

@@ -150,21 +150,32 @@ on it, at a cost that depends on the depth only through cheap per-row bookkeepin
    has beads, each on one of its beads drawn uniformly.  Forces are not updated
    move by move.  A move's change of the law values is added at once to the
    :data:`TABLE_NEAR_ROWS` rows from its own (its near field, one contiguous slice
-   of the table per row); deeper, the moves are logged, and a bead's law values are
-   brought up to date (the logged moves applied from the table) only when a move
-   needs them exactly.  After every :data:`TABLE_BLOCK_ROWS` rows the network is recomputed
-   from ``u`` from there down (``O(width x rows below)``), so rounding never
-   accumulates and the log stays short.
+   of the table per row).  The moves of a block of rows change the rows below the
+   current row only through the change of ``y = (q1, q2, s1, s2)`` of that row,
+   which the engine keeps in the eigen-coordinates of the one-row maps of the
+   lateral Fourier modes (:func:`granlp.samplers._hitrun.far_tables`): when a row
+   has had its moves, the block's change is added at once to the row ``near`` rows
+   below, which later moves reach through their near field.  So the rows above
+   ``r + near`` are exact, and the deeper ones lack exactly the block's moves so far,
+   which are logged; a bead's exact values there are summed from the log (and
+   cached) only when a move needs them.  After every :data:`TABLE_BLOCK_ROWS` rows the
+   network is recomputed from ``u`` from there down (``O(width x rows below)``), so
+   rounding never accumulates and the log stays short.
 3. A move walks down its cone keeping the chord found so far, ``T = max(-tmin,
-   tmax)``.  A bead whose smallest law value when last exact, minus what the logged
-   moves it lacks can have taken off (``sum |t| x tail``, ``tail`` at least ``near``
-   rows down), is at least ``T`` times the
-   largest change of its laws under a unit move cannot shorten the chord (each of
-   its laws has ``g0 >= |g1| T``, the skip test of the cone engine); a whole row is
-   passed over in one comparison when the same holds for its smallest values and
-   ``tail[z - z0]``.  So the chord is exactly the one the law-by-law walk of the
-   whole cone gives (a relative margin of ``1e-9`` covers rounding).  Only the
-   other beads are brought up to date and bounded law by law.
+   tmax)``.  What the block's moves can have changed a law ``d`` rows below the
+   current row is bounded by the smaller of ``sum |t| x tail[d]`` and a sum over the
+   eigen-directions of their coordinates' sizes times their decay ``|lam|^d``, which
+   keeps the cancellation of moves of both signs and each direction's own decay.
+   A bead whose smallest law value, less that bound in the rows that lack the
+   block's moves, is at least ``T`` times the largest change of its laws under a unit
+   move cannot shorten the chord (each of its laws has ``g0 >= |g1| T``, the skip
+   test of the cone engine); a whole row is passed over in one comparison when the
+   same holds for its smallest values and ``tail[z - z0]``; the walk stops where the
+   suffix minimum of the rows' smallest values says so, or where every row below has
+   room for its own distance (both bounds decay at least like ``rho^d``, ``rho`` the
+   slowest non-conserved ``|lam|``).  So the chord is exactly the one the law-by-law
+   walk of the whole cone gives (a relative margin of ``1e-9`` covers rounding), and
+   which rows are passed over changes no value the chain reads.
 
 Every move is thus an exact Gibbs step on a line of ``u``, with a bead chosen
 independently of the state; the blocks' fixed order makes the sweep a composition
