@@ -325,8 +325,10 @@ TABLE_BLOCK_ROWS = {"fitted": 16, "charge": 1}
 #: :func:`granlp.samplers._hitrun.table_sweep`; 0 logs every move).  Measured with the fitted
 #: coordinates over the first sweeps of a chain, ms per sweep for 0, 16, 32 and 48 rows: 103, 68, 59
 #: and 63 at 15 x 1000, 16.1, 10.2, 8.7 and 9.3 at 15 x 200, 91, 63, 54 and 49 at 50 x 100; after 100
-#: sweeps (the chain in equilibrium, its walks longer) 132 and 87 for 0 and 32 rows at 15 x 1000.  The
-#: charge shear gains 10-20 % at 16 rows and keeps 0 (its chains stay those of the logged moves bit for bit).
+#: sweeps (the chain in equilibrium, its walks longer) 132 and 87 for 0 and 32 rows at 15 x 1000.  With
+#: the rows synced at the near field's edge (the far-field bound of ``table_sweep``), one sweep of such a
+#: state took 72-76, 70-72 and 71-79 ms for 24, 32 and 48 rows.  The charge shear gains 10-20 % at
+#: 16 rows and keeps 0 (its chains stay those of the logged moves bit for bit).
 TABLE_NEAR_ROWS = {"fitted": 32, "charge": 0}
 #: Default compensation ``lambda`` of the sheared coordinates ``u`` (``dp = du + lambda dC``).
 DEFAULT_COMPENSATION = 0.5 / TAN
