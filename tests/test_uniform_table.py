@@ -10,7 +10,6 @@
   cone engine (``auto``) or are refused (``table``) with one clear line.
 """
 
-import math
 import pathlib
 import sys
 import warnings
