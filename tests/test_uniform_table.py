@@ -84,6 +84,18 @@ def test_near_field_and_row_sync_are_the_logged_moves(near):
     assert not np.array_equal(fast[0], fast[-1])
 
 
+def test_certificate_over_many_sweeps_of_a_wider_slab():
+    # the default moves on 25 x 100 over 200 sweeps from the start: with the far-field bound
+    # and the envelope stop test, and with every row of every cone bounded law by law, the
+    # chain is the same bit for bit (no row the walks passed over could bound a chord)
+    pr = Problem.create(slab(25, 100), 0.4)
+    fast, s = _chain(pr, sweeps=200, seed=9)
+    assert s.coordinates_used == "fitted" and s._tables[1][4] > 0
+    slow, _ = _chain(pr, tail=np.inf, sweeps=200, seed=9)
+    assert np.array_equal(fast, slow)
+    assert not np.array_equal(fast[0], fast[-1])
+
+
 def test_tabulated_response_is_the_layer_recursion():
     # the change of the forces after a move of u at (z0, i0) by the cone engine's
     # kernel (on a state with huge slacks, so that t is large), divided by t, is the table

@@ -1094,7 +1094,7 @@ def _sweep_group(a, b, tables, blocks, vals, cache, log, far, u, rng, overrelax)
                 lag = 0.0  # the rows above r + near are exact
                 # the stop tests can pass only if smin[z] >= lim or hmin[z] rs >= T kap[dd]
                 # (lag >= 0): only then, or in the deep rows, is the block's moves' bound needed
-                ev = env_ok and hmin[z] * rs >= T * kap[dd] * c1
+                ev = env_ok and lim < math.inf and hmin[z] * rs >= T * kap[dd] * c1  # (tail = inf: every row)
                 if deep or ev or smin[z] >= lim:
                     lag = tsum * tail[dd]
                     lag0 = lag
