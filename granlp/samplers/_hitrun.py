@@ -589,9 +589,13 @@ def _law_response(mask, ul, ur, coef, shear, du):
     D, W = mask.shape
     f = tuple(np.zeros((D, W)) for _ in range(5))
     forward_sheared(mask, ul, ur, np.zeros(W), 0.0, coef, shear, du, 0, f)
-    _, d1, d2, e1, e2 = f
+    return _laws(coef, *f[1:])
+
+
+def _laws(coef, q1, q2, s1, s2):
+    """The six law values (or their changes) of :func:`law_slacks` from ``(q1, q2, s1, s2)``, stacked last."""
     a1, b1, a2, b2 = (float(x) for x in coef[:4])
-    return np.stack([e1 - a1 * d1, b1 * d1 - e1, e2 - a2 * d2, b2 * d2 - e2, d1, d2], axis=-1)
+    return np.stack([s1 - a1 * q1, b1 * q1 - s1, s2 - a2 * q2, b2 * q2 - s2, q1, q2], axis=-1)
 
 
 def _tail(law):
@@ -722,12 +726,6 @@ def _row_transfer(mask, ul, ur, coef, shear):
     return T, np.array([x[1, 0] for x in f[1:]])
 
 
-def _law_map(coef):
-    """The six law values of a bead as a linear map of its ``y = (q1, q2, s1, s2)``, shape (N_LAW, 4)."""
-    a1, b1, a2, b2 = (float(x) for x in coef[:4])
-    return np.array([[-a1, 0, 1, 0], [b1, 0, -1, 0], [0, -a2, 0, 1], [0, b2, 0, -1], [1, 0, 0, 0], [0, 1, 0, 0]])
-
-
 def far_tables(mask, ul, ur, coef, shear, tail):
     """Tables of the far-field bound of :func:`table_sweep`: a block's moves in the eigen-coordinates of the rows.
 
@@ -772,19 +770,19 @@ def far_tables(mask, ul, ur, coef, shear, tail):
     ks = np.arange(W)
     OM = np.exp(-2j * np.pi * np.outer(ks, ks) / W)
     F = np.einsum("cab,cm->mab", T.astype(complex), OM)
-    A = _law_map(coef)
+    A = _laws(coef, *np.eye(4)).T  # the six law values as a linear map of y, (N_LAW, 4)
     lam, V = np.linalg.eig(F)
     usable = bool(np.all(np.linalg.cond(V) < FAR_MAX_COND))
     CE = np.linalg.solve(V, np.broadcast_to(e.astype(complex), (W, 4))[..., None])[..., 0]
     AV = np.einsum("ka,mab->mkb", A, V)
-    rho = np.abs(lam)
-    weight = np.abs(AV).max(axis=1) * np.maximum(rho, 1.0) ** max(D - 1, 0)  # growing directions at the depth
+    mod = np.abs(lam)
+    weight = np.abs(AV).max(axis=1) * np.maximum(mod, 1.0) ** max(D - 1, 0)  # growing directions at the depth
     edges = np.array((1.0 - 1e-9,) + FAR_CLASS_EDGES)
-    cls = np.searchsorted(-edges, -rho, side="right").astype(np.int64)  # 0: |lam| >= 1, then by the edges
+    cls = np.searchsorted(-edges, -mod, side="right").astype(np.int64)  # 0: |lam| >= 1, then by the edges
     top = np.zeros(N_FAR_CLASS)
     for k in range(N_FAR_CLASS):
         if (cls == k).any():
-            top[k] = min(rho[cls == k].max(), 1.0)
+            top[k] = min(mod[cls == k].max(), 1.0)
     P = top[None, :] ** np.arange(D)[:, None] / W
     rho = max(float(top[1:].max()), 1e-3)
     d = np.arange(D, dtype=float)
@@ -1054,7 +1052,7 @@ def _sweep_group(a, b, tables, blocks, vals, cache, log, far, u, rng, overrelax)
     lz, li, lt = log
     C, cmin, cn, ccts, cg, gid = cache
     g = gid[0]
-    AVn, ce, nrm, vs, lr = far
+    AVn, ce, nrm, vs = far
     D, W = mbead.shape
     c1 = 1.0 + CERT_MARGIN
     floor = env[1]
@@ -1072,7 +1070,7 @@ def _sweep_group(a, b, tables, blocks, vals, cache, log, far, u, rng, overrelax)
         if far_on and r > a:
             _far_down(lam, ce, cls, weight, nrm)
         nrow = nlog
-        rs = math.exp(-lr * (r - a))  # rho^(r - a)
+        rs = 1.0 / rinv[r - a]  # rho^(r - a)
         j0 = first[r]
         m = first[r + 1] - j0
         for _ in range(m):
@@ -1218,9 +1216,8 @@ def table_sweep(grid, coef, tables, blocks, move, rng, u, f, work):
     D, W = mask.shape
     stuck = 0
     scratch = (np.zeros(D), np.empty((D, N_LAW)), np.zeros(N_LAW))  # of row_moves
-    lr = -math.log(ftab[8][0])
     far = (_far_sync_map(ftab[0], ftab[2], near), np.zeros((W, 4), dtype=np.complex128), np.zeros(N_FAR_CLASS),
-           np.zeros((W, N_LAW), dtype=np.complex128), lr)
+           np.zeros((W, N_LAW), dtype=np.complex128))
     hmin = np.empty(D)
     for blk in range(rows.shape[0] - 1):
         a = rows[blk]
