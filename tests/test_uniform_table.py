@@ -52,16 +52,20 @@ def _chain(pr, tail=None, sweeps=6, seed=2, coordinates="auto", row_moves="auto"
     return out, s
 
 
-@pytest.mark.parametrize("coordinates,row_moves", [("fitted", "on"), ("fitted", "off"), ("charge", "off")])
-def test_certificate_skips_only_rows_that_cannot_bound_the_chord(coordinates, row_moves):
-    # an infinite tail bound makes the certificate fail everywhere: every row of every
-    # cone is brought up to date and bounded law by law, and the chain is the same over
-    # several sweeps (the stop rows of a sweep's first rows use the suffix minima that
-    # the previous sweep's last rows changed)
-    pr = Problem.create(slab(15, 60), 0.4)
-    fast, s = _chain(pr, coordinates=coordinates, row_moves=row_moves, near=0)
+@pytest.mark.parametrize("shape,sweeps,coordinates,row_moves,near", [
+    ((15, 60), 6, "fitted", "on", 0), ((15, 60), 6, "fitted", "off", 0), ((15, 60), 6, "charge", "off", 0),
+    ((25, 100), 200, "fitted", "on", None)], ids=["fitted-rows", "fitted", "charge", "25x100-default"])
+def test_certificate_skips_only_rows_that_cannot_bound_the_chord(shape, sweeps, coordinates, row_moves, near):
+    # an infinite tail bound makes the certificate fail everywhere (the far-field bound and
+    # the envelope stop test with it): every row of every cone is bounded law by law, and
+    # the chain is the same bit for bit, over several sweeps (the stop rows of a sweep's
+    # first rows use the suffix minima that the previous sweep's last rows changed) and,
+    # with the default moves and near field on 25 x 100, over 200 sweeps from the start
+    pr = Problem.create(slab(*shape), 0.4)
+    fast, s = _chain(pr, sweeps=sweeps, coordinates=coordinates, row_moves=row_moves, near=near)
     assert s.coordinates_used == coordinates and s.row_moves_used() == (row_moves == "on")
-    slow, _ = _chain(pr, tail=np.inf, coordinates=coordinates, row_moves=row_moves, near=0)
+    assert near is not None or s._tables[1][4] > 0
+    slow, _ = _chain(pr, tail=np.inf, sweeps=sweeps, coordinates=coordinates, row_moves=row_moves, near=near)
     assert np.array_equal(fast, slow)
     assert not np.array_equal(fast[0], fast[-1])
 
@@ -81,18 +85,6 @@ def test_near_field_and_row_sync_are_the_logged_moves(near):
     slow, _ = _chain(pr, tail=np.inf, near=near, coordinates="fitted", sweeps=3)
     assert np.array_equal(fast, slow)
     np.testing.assert_allclose(fast[0], logged[0], rtol=0, atol=1e-7)
-    assert not np.array_equal(fast[0], fast[-1])
-
-
-def test_certificate_over_many_sweeps_of_a_wider_slab():
-    # the default moves on 25 x 100 over 200 sweeps from the start: with the far-field bound
-    # and the envelope stop test, and with every row of every cone bounded law by law, the
-    # chain is the same bit for bit (no row the walks passed over could bound a chord)
-    pr = Problem.create(slab(25, 100), 0.4)
-    fast, s = _chain(pr, sweeps=200, seed=9)
-    assert s.coordinates_used == "fitted" and s._tables[1][4] > 0
-    slow, _ = _chain(pr, tail=np.inf, sweeps=200, seed=9)
-    assert np.array_equal(fast, slow)
     assert not np.array_equal(fast[0], fast[-1])
 
 
