@@ -19,7 +19,10 @@ Stan and ArviZ use), so that granlp needs no extra dependency:
   converged, as a dict and as one readable line (what the command line and the
   comparison report print); :class:`ConvergenceWarning` carries that line;
 - :func:`rhat_noise_floor`: the effective sample size below which even independent
-  draws fail the R-hat test by chance (the test's own noise).
+  draws fail the R-hat test by chance (the test's own noise);
+- :func:`same_law_pvalue`: a two-sample test of two runs of chains (do they sample
+  the same law?) whose p-value allows for the draws' autocorrelation, where a
+  Kolmogorov-Smirnov test of the pooled draws would treat them as independent.
 
 Every function takes draws of one scalar quantity as an array of shape
 ``(n_chains, n_draws)``.
@@ -33,11 +36,13 @@ from scipy import special
 from ._docstrings import fill_doc
 
 __all__ = ["rhat", "ess", "mcse_mean", "autocorrelation", "split_chains", "rank_normalize", "summarize",
-           "chain_verdict", "convergence_verdict", "rhat_noise_floor", "rhat_noise_limits", "ConvergenceWarning",
-           "RHAT_MAX"]
+           "chain_verdict", "convergence_verdict", "rhat_noise_floor", "rhat_noise_limits", "same_law_pvalue",
+           "ConvergenceWarning", "RHAT_MAX", "LAW_PROBS"]
 
 #: Largest R-hat of a converged run (Vehtari et al. 2021 recommend 1.01).
 RHAT_MAX = 1.01
+#: Pooled quantiles at which :func:`same_law_pvalue` compares two runs.
+LAW_PROBS = (0.1, 0.25, 0.5, 0.75, 0.9)
 
 
 class ConvergenceWarning(UserWarning):
@@ -348,6 +353,61 @@ def rhat_noise_limits(draws, alarm=0.01):
         x_q = special.chdtri(m - 1, alarm / (2 * q)) / (m - 1)
         out[name] = math.sqrt(max(1.0 + m * x_q / e - 1.0 / n, 1.0))
     return out
+
+
+def _cdf_chains(x, name):
+    x = np.asarray(x, dtype=float)
+    if x.ndim == 2:
+        x = x[..., None]
+    if x.ndim != 3 or x.shape[1] < 4 or x.shape[2] < 1:
+        raise ValueError(f"{name} must have shape (n_chains, n_draws) or (n_chains, n_draws, k) with at least "
+                         f"4 draws per chain, got {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"{name} has values that are not finite")
+    return x
+
+
+def same_law_pvalue(x, y, probs=LAW_PROBS):
+    """p-value of the hypothesis that two runs of chains sample the same law, autocorrelation allowed for.
+
+    At each threshold ``t`` (the pooled quantiles ``probs`` of all values of both
+    runs) the two runs' empirical distribution functions ``F(t)`` are compared: each
+    draw gives the fraction of its ``k`` values at most ``t`` (a scalar chain
+    quantity), ``F(t)`` is its mean and its error :func:`mcse_mean`, from the ESS of
+    that indicator, so that correlated draws count for what they are worth.  The
+    difference over its error is a standard normal under the hypothesis (for ESS of
+    some tens and more); the p-value is the smallest two-sided one over the
+    thresholds times their number (Bonferroni).
+
+    Parameters
+    ----------
+    x, y : array_like, shape (n_chains, n_draws) or (n_chains, n_draws, k)
+        The draws of the two runs (their chains and draws may differ in number); a
+        last axis holds ``k`` values per draw of one law (e.g. ``f`` at every bead
+        of a layer).  At least 4 draws per chain, finite.
+    probs : sequence of float
+        Pooled quantiles, in (0, 1), at which to compare.
+
+    Returns
+    -------
+    float
+        In [0, 1].  Small when the runs differ, or when a run has not converged.
+    """
+    x, y = _cdf_chains(x, "x"), _cdf_chains(y, "y")
+    probs = np.asarray(probs, dtype=float).ravel()
+    if probs.size == 0 or not np.all((probs > 0) & (probs < 1)):
+        raise ValueError(f"probs must be quantile levels in (0, 1), got {probs.tolist()}")
+    ts = np.quantile(np.concatenate([x.ravel(), y.ravel()]), probs)
+    p = []
+    for t in ts:
+        fx, fy = (np.mean(v <= t, axis=2) for v in (x, y))
+        d = fx.mean() - fy.mean()
+        var = sum(mcse_mean(f) ** 2 for f in (fx, fy) if np.ptp(f) > 0)
+        if var > 0:
+            p.append(math.erfc(abs(d) / math.sqrt(2 * var)))
+        else:
+            p.append(1.0 if d == 0 else 0.0)
+    return float(min(1.0, len(p) * min(p)))
 
 
 def chain_verdict(quantities, rhat_max=RHAT_MAX):

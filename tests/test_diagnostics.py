@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from granlp.diagnostics import (autocorrelation, chain_verdict, convergence_verdict, ess, mcse_mean, rhat, split_chains,
-                                summarize, rhat_noise_limits, rhat_noise_floor)
+                                summarize, rhat_noise_limits, rhat_noise_floor, same_law_pvalue)
+from scipy import stats
 
 
 def _ar1(rng, phi, m, n):
@@ -148,3 +149,49 @@ def test_rhat_noise_limits_hold_stationary_chains():
     assert long["a"] > long["b"] > 1
     with pytest.raises(ValueError, match="alarm"):
         rhat_noise_limits(iid, alarm=1.5)
+
+
+def test_same_law_pvalue_allows_for_autocorrelation():
+    # two runs of the same AR(1) law (4 chains of 200 draws): with phi = 0.9 (tau = 19)
+    # the pooled KS test rejects most pairs at 1 % (measured 0.55), same_law_pvalue at
+    # most about 1 % (measured none of these 200 pairs: Bonferroni over correlated
+    # thresholds is conservative; 12 % below 0.2). Errors from the draws' count instead
+    # of their ESS reject 0.67 of them
+    rng = np.random.default_rng(5)
+    reps = 200
+    ours, ks = [], []
+    for _ in range(reps):
+        a, b = _ar1(rng, 0.9, 4, 200), _ar1(rng, 0.9, 4, 200)
+        ours.append(same_law_pvalue(a, b))
+        ks.append(stats.ks_2samp(a.ravel(), b.ravel()).pvalue)
+    ours, ks = np.array(ours), np.array(ks)
+    assert np.mean(ours < 0.01) <= 0.04 and np.mean(ours < 0.2) > 0.05  # calibrated, not blind
+    assert np.mean(ks < 0.01) > 0.3
+    # independent draws: as often as KS below 5 %
+    iid = [same_law_pvalue(rng.standard_normal((4, 100)), rng.standard_normal((4, 100))) for _ in range(reps)]
+    assert 0.01 <= np.mean(np.array(iid) < 0.05) <= 0.1
+
+
+def test_same_law_pvalue_sees_a_difference():
+    rng = np.random.default_rng(6)
+    a = _ar1(rng, 0.5, 4, 500) * math.sqrt(0.75)  # unit variance
+    assert same_law_pvalue(a, rng.standard_normal((3, 700))) > 1e-3
+    assert same_law_pvalue(a, rng.standard_normal((3, 700)) + 0.3) < 1e-6  # shifted
+    assert same_law_pvalue(a, 2 * rng.standard_normal((3, 700))) < 1e-6  # wider, same mean and median
+    # k values per draw: a draw's 20 values are one law, shared by both runs
+    x = rng.standard_normal((4, 50, 20))
+    assert same_law_pvalue(x, rng.standard_normal((4, 50, 20))) > 1e-3
+    assert same_law_pvalue(x, rng.exponential(size=(4, 50, 20)) - 1) < 1e-6  # same mean and variance, skewed
+    # identical constant runs are the same law; different constants are not
+    assert same_law_pvalue(np.ones((2, 8)), np.ones((3, 9))) == 1.0
+    assert same_law_pvalue(np.ones((2, 8)), np.zeros((3, 9))) == 0.0
+
+
+@pytest.mark.parametrize("bad,match", [
+    (dict(x=np.zeros((2, 3))), "at least 4 draws"), (dict(x=np.full((2, 8), np.nan)), "not finite"),
+    (dict(probs=(0.5, 1.0)), "quantile levels"), (dict(probs=()), "quantile levels")])
+def test_same_law_pvalue_refuses_bad_input(bad, match):
+    args = dict(x=np.zeros((2, 8)), y=np.zeros((2, 8)), probs=(0.5,))
+    args.update(bad)
+    with pytest.raises(ValueError, match=match):
+        same_law_pvalue(args["x"], args["y"], probs=args["probs"])

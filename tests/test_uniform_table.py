@@ -21,6 +21,7 @@ from scipy import stats
 from granlp import Problem, check, heap, slab
 from granlp.errors import InvalidParameterError, NetworkViolationError
 from granlp.samplers import _hitrun as H
+from granlp.diagnostics import same_law_pvalue
 from granlp.samplers.uniform import ConvergenceWarning, UniformSampler, free_parameters
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
@@ -248,15 +249,17 @@ def test_tiny_pilings_match_rejection_sampling(shape, mu):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("shape,thin,burn,count,seed,beads,step", [
-    ((15, 50), 30, 600, 200, 21, ((-1, 0), (-1, 7)), 15),
-    ((25, 100), 60, 500, 160, 23, ((-1, 0), (-1, 12), (50, 12)), 25)], ids=["15x50", "25x100"])
-def test_same_marginals_as_the_cone_engine(shape, thin, burn, count, seed, beads, step):
+@pytest.mark.parametrize("shape,thin,burn,count,seed,beads", [
+    ((15, 50), 30, 600, 200, 21, ((-1, 0), (-1, 7))),
+    ((25, 100), 60, 500, 160, 23, ((-1, 0), (-1, 12), (50, 12)))], ids=["15x50", "25x100"])
+def test_same_marginals_as_the_cone_engine(shape, thin, burn, count, seed, beads):
     # the default moves (table engine: fitted coordinates, row moves, reflection)
-    # against the cone engine in the charge shear: two-sample KS of charges (the bottom
-    # layer; at 25 x 100 also mid depth) and of the bottom half's f, thinned to about one
-    # draw per autocorrelation time of the cone engine (30 sweeps at 15 x 50, some 60 at
-    # 25 x 100); 25 x 100 takes about 10 CPU minutes
+    # against the cone engine in the charge shear: charges (the bottom layer; at
+    # 25 x 100 also mid depth) and the bottom half's f, thinned to about one draw per
+    # autocorrelation time of the cone engine (30 sweeps at 15 x 50, some 60 at
+    # 25 x 100), compared by same_law_pvalue, whose errors come from each run's ESS
+    # (the draws are not independent, so a pooled KS test would reject too often);
+    # 25 x 100 takes about 10 CPU minutes
     W, D = shape
     pr = Problem.create(slab(W, D), 0.4)
     N = pr.n_beads
@@ -268,10 +271,10 @@ def test_same_marginals_as_the_cone_engine(shape, thin, burn, count, seed, beads
         assert s.coordinates_used == ("fitted" if engine == "table" else "charge")
         runs[engine] = nets
     for z, i in beads:
-        a, b = (runs[e].charge[:, z, i] for e in ("table", "cone"))
-        assert stats.ks_2samp(a, b).pvalue > ALPHA, (z, i)
-    a, b = (runs[e].f[:, D // 2:].ravel() for e in ("table", "cone"))
-    assert stats.ks_2samp(a[::step], b[::step]).pvalue > ALPHA
+        a, b = (runs[e].charge[:, z, i].reshape(4, -1) for e in ("table", "cone"))
+        assert same_law_pvalue(a, b) > ALPHA, (z, i)
+    a, b = (runs[e].f[:, D // 2:].reshape(4, count // 4, -1) for e in ("table", "cone"))  # every bead: a draw's fraction
+    assert same_law_pvalue(a, b) > ALPHA
 
 
 def test_segments_continue_the_chain_bit_for_bit():
