@@ -23,6 +23,7 @@ from scipy import stats
 from granlp import Problem, check, slab
 from granlp import _kernels as K
 from granlp.samplers import _smc as S
+from granlp.diagnostics import same_law_pvalue
 from granlp.samplers.uniform import ConvergenceWarning, UniformSampler
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
@@ -124,8 +125,8 @@ def test_same_seed_same_pass_and_refusals():
 @pytest.mark.slow
 def test_same_marginals_as_hit_and_run_at_15x20():
     # PIMH with 3000 particles (var log Z-hat about 1 here: acceptance about 0.5, but
-    # stretches of rejections) against the hit-and-run sampler, both thinned to nearly
-    # independent draws; two-sample KS
+    # stretches of rejections; 4 chains) against the hit-and-run sampler (4 chains), both
+    # thinned; compared by same_law_pvalue, whose errors come from each run's ESS
     pr = Problem.create(slab(15, 20), 0.4)
     lat = K.lattice(pr, compact=True)
     P = np.concatenate([S.pimh(lat, 3000, 300, np.random.default_rng(k), twist=0.5)[0][::6] for k in range(4)])
@@ -139,6 +140,6 @@ def test_same_marginals_as_hit_and_run_at_15x20():
         warnings.simplefilter("ignore", ConvergenceWarning)
         hr = UniformSampler(pr, chains=4, thin=20 * pr.n_beads, burn_in=400 * pr.n_beads).run(200, seed=21)
     for i in (0, 7):
-        assert stats.ks_2samp(smc.charge[:, -1, i], hr.charge[:, -1, i]).pvalue > ALPHA
-    a, b = smc.f[:, 10:].ravel(), hr.f[:, 10:].ravel()
-    assert stats.ks_2samp(a[::15], b[::15]).pvalue > ALPHA
+        assert same_law_pvalue(smc.charge[:, -1, i].reshape(4, -1), hr.charge[:, -1, i].reshape(4, -1)) > ALPHA
+    a, b = (n.f[:, 10:].reshape(4, len(n) // 4, -1) for n in (smc, hr))  # every bead: a draw's fraction
+    assert same_law_pvalue(a, b) > ALPHA
