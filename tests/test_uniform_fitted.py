@@ -115,6 +115,25 @@ def test_kernel_is_a_function_of_the_problem_and_decays_faster():
     assert shallow.coordinates_used == "charge"
 
 
+def test_a_deeper_piling_is_fitted_again_on_a_deeper_pilot():
+    # the second fit (a pilot of min(depth, FIT_DEEP_DEPTH) rows in the first fit's
+    # coordinates): a different kernel whose response decays faster (measured on
+    # 15 x 120: 0.0002 of its first row's size 60 rows below, against 0.0022)
+    pr = Problem.create(slab(15, 120), 0.4)
+    _shear._CACHE.clear()
+    second = _shear.fit_kernel(pr)
+    first = _shear._fit(_shear._pilot_problem(pr), _shear.FIT_BURN_SWEEPS, _shear.FIT_STATES)
+    assert not np.allclose(first, second, atol=1e-3)
+    mask, ul, ur, lid, w, coef = _lattice(pr)
+    tails = [H.response_tables(mask, ul, ur, coef, (0.0, _shear.circulant(k)))[1] for k in (first, second)]
+    assert tails[1][60] < 0.5 * tails[0][60] and _shear.decays(pr, second)
+    # a piling no deeper than FIT_DEPTH has the first fit alone, shared by the deeper ones
+    shallow = Problem.create(slab(15, _shear.FIT_DEPTH), 0.4)
+    assert np.array_equal(_shear.fit_kernel(shallow), first)
+    # and the second fit's pilot is the problem itself up to FIT_DEEP_DEPTH rows
+    assert _shear._pilot_problem(pr, _shear.FIT_DEEP_DEPTH) is pr
+
+
 def test_same_seed_same_chains_and_charge_is_the_earlier_engine():
     pr = Problem.create(slab(8, 30), 0.4)
     x = [UniformSampler(pr, chains=2, thin=240, burn_in=2400).run_chains(4, seed=9).x for _ in range(2)]

@@ -17,7 +17,12 @@ prediction of ``p`` from what the row above passes down:
 
 with ``kernel`` the least-squares regression of ``p`` on ``y`` over the states of a
 short pilot chain of the flat measure (in the charge shear) on a slab of the same
-width, contact law, lid and weight.  In these coordinates ``u`` is
+width, contact law, lid and weight, at most :data:`FIT_DEPTH` rows deep.  A piling
+deeper than that is fitted a second time, on a pilot slab of at most
+:data:`FIT_DEEP_DEPTH` rows run in the coordinates of the first fit (which mix far
+faster than the charge shear, so that this pilot reaches the deep rows' law): the
+regression is dominated by the deep rows, whose forces are largest, and the deep rows'
+conditional law is what most of such a piling has.  In these coordinates ``u`` is
 the part of ``p`` that the state above does not predict (an innovation): the coordinates are nearly
 uncorrelated under the target, and the response to a move decays within tens of
 rows.  The regression is translation invariant (pooled over the columns), so the
@@ -34,7 +39,8 @@ import numpy as np
 
 from . import _hitrun as H
 
-__all__ = ["fit_kernel", "decays", "circulant", "FIT_MIN_ROWS", "FIT_DEPTH", "FIT_SEED", "FIT_STATES", "FIT_BURN_SWEEPS", "FIT_CHECK_DEPTH"]
+__all__ = ["fit_kernel", "decays", "circulant", "FIT_MIN_ROWS", "FIT_DEPTH", "FIT_SEED", "FIT_STATES", "FIT_BURN_SWEEPS",
+           "FIT_CHECK_DEPTH", "FIT_DEEP_DEPTH", "FIT_DEEP_STATES", "FIT_DEEP_BURN_SWEEPS"]
 
 #: Depth of the pilot slab (the problem itself when it is not deeper).
 FIT_DEPTH = 48
@@ -44,6 +50,13 @@ FIT_SEED = 20261217
 FIT_STATES = 100
 #: Sweeps of the pilot before its first state.
 FIT_BURN_SWEEPS = 100
+#: Depth of the second pilot slab of a piling deeper than :data:`FIT_DEPTH` (the problem itself
+#: when it is not deeper), run in the first fit's coordinates.
+FIT_DEEP_DEPTH = 250
+#: States of the second pilot used in the regression (one per sweep).
+FIT_DEEP_STATES = 1000
+#: Sweeps of the second pilot before its first state.
+FIT_DEEP_BURN_SWEEPS = 500
 #: Rows below a move at which the fitted response must have decayed (:func:`decays`).
 FIT_CHECK_DEPTH = 100
 #: Fewest rows of a slab on which ``coordinates="auto"`` fits the coordinates (shallower slabs
@@ -53,14 +66,34 @@ FIT_MIN_ROWS = 16
 _CACHE = {}
 
 
-def _pilot_problem(problem):
+def _pilot_problem(problem, depth=FIT_DEPTH):
     from ..geometry import slab
     from ..problem import Problem
     g = problem.geometry
     D, W = g.mask.shape
-    if D <= FIT_DEPTH:
+    if D <= depth:
         return problem
-    return Problem(slab(W, FIT_DEPTH, lid=np.asarray(g.lid), weight=g.weight), problem.law)
+    return Problem(slab(W, depth, lid=np.asarray(g.lid), weight=g.weight), problem.law)
+
+
+def _key(pilot):
+    g = pilot.geometry
+    return (g.mask.shape, float(pilot.law.mu), float(pilot.law.bias), np.asarray(g.lid).tobytes(), float(g.weight))
+
+
+def _fit(pilot, burn, states, kernel=None):
+    """The regression over ``states`` states of a pilot chain on ``pilot`` after ``burn`` sweeps.
+
+    In the charge shear, or in the fitted coordinates of ``kernel`` when given.
+    """
+    from .uniform import UniformSampler
+    n = pilot.n_beads
+    s = UniformSampler(pilot, chains=1, thin=n, burn_in=burn * n, coordinates="charge" if kernel is None else "fitted",
+                       engine="table")
+    if kernel is not None:
+        s._use_kernel(kernel)
+    state = s.start_chain(np.random.SeedSequence(FIT_SEED))
+    return _regression(s, s.advance(state, s.burn_in, states))
 
 
 def _regression(sampler, states):
@@ -87,6 +120,10 @@ def _regression(sampler, states):
 def fit_kernel(problem):
     """The fitted shear kernel of a regular cyclic slab (module docstring).
 
+    The first fit, on a pilot of at most :data:`FIT_DEPTH` rows in the charge shear;
+    for a deeper piling, the second, on a pilot of at most :data:`FIT_DEEP_DEPTH` rows
+    in the first fit's coordinates, kept when its response decays (:func:`decays`).
+
     Parameters
     ----------
     problem : Problem
@@ -99,18 +136,21 @@ def fit_kernel(problem):
         bead ``d`` columns to the right in the row above (dimensionless: ``p`` per
         unit force).  Cached per problem.
     """
-    from .uniform import UniformSampler
-    pilot = _pilot_problem(problem)
-    g = pilot.geometry
-    key = (g.mask.shape, float(pilot.law.mu), float(pilot.law.bias), np.asarray(g.lid).tobytes(), float(g.weight))
+    first = _pilot_problem(problem)
+    deep = _pilot_problem(problem, FIT_DEEP_DEPTH) if problem.geometry.mask.shape[0] > FIT_DEPTH else None
+    key = (_key(first), None if deep is None else _key(deep))
     if key not in _CACHE:
-        # (one round: a second pilot in the coordinates of the first fit, measured at 15 x 200,
-        # mixed the mid-depth charge modes faster and the deepest ones slower, no better overall)
-        n = pilot.n_beads
-        s = UniformSampler(pilot, chains=1, thin=n, burn_in=FIT_BURN_SWEEPS * n, coordinates="charge",
-                           engine="table")
-        state = s.start_chain(np.random.SeedSequence(FIT_SEED))
-        _CACHE[key] = _regression(s, s.advance(state, s.burn_in, FIT_STATES))
+        if (_key(first), None) not in _CACHE:
+            # (a second pilot on the same slab in the coordinates of the first fit, measured at
+            # 15 x 200, mixed the mid-depth charge modes faster and the deepest ones slower, no
+            # better overall: only a deeper piling gets the second fit, on a deeper pilot)
+            _CACHE[(_key(first), None)] = _fit(first, FIT_BURN_SWEEPS, FIT_STATES)
+        k = _CACHE[(_key(first), None)]
+        if deep is not None and decays(deep, k):
+            k2 = _fit(deep, FIT_DEEP_BURN_SWEEPS, FIT_DEEP_STATES, kernel=k)
+            if decays(deep, k2):
+                k = k2
+        _CACHE[key] = k
     return _CACHE[key].copy()
 
 

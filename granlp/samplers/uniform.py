@@ -1123,6 +1123,16 @@ class UniformSampler(ChainSampler):
                 self._shear = (self.compensation, H.NO_KERNEL)
         return self._shear
 
+    def _use_kernel(self, kernel):
+        """Use the fitted coordinates of ``kernel`` (4, width) instead of :func:`granlp.samplers._shear.fit_kernel`'s.
+
+        For the pilots of the fit itself; before the chains first run.
+        """
+        self._kernel = np.array(kernel, dtype=float)
+        self.coordinates_used = "fitted"
+        self._shear = None
+        self._tables = None
+
     def _chain(self, c_ss, n_keep):
         """One whole chain from SeedSequence ``c_ss``: (stored p, stuck steps, wall s, CPU s, start)."""
         st = self.start_chain(c_ss)
