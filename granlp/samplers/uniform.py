@@ -36,7 +36,9 @@ lower-triangular, so the flat measure stays exact whatever the shift.  With the 
 engine the default (``coordinates="auto"``) is the shift fitted by
 :mod:`granlp.samplers._shear`: the least-squares prediction of ``p`` from everything
 the row above passes down (a translation-invariant kernel on ``(q1, q2, s1, s2)`` of
-the row above, fitted once per problem on a fixed-seed pilot chain).  ``u`` is then
+the row above, fitted once per problem on a fixed-seed pilot chain; a piling deeper
+than 48 rows is fitted again on a pilot of up to 250 rows run in the first fit's
+coordinates, which fits the deep rows' law).  ``u`` is then
 the part of ``p`` the state above does not predict; the response to a move decays
 within tens of rows, and the slow modes of the charge shear (the row mean of ``p``,
 the lowest lateral modes of the charge field) relax over tens of sweeps instead of
