@@ -319,8 +319,10 @@ _TABLE_APPLIES = "coordinate moves on a regular cyclic slab without holes whose 
 ROW_MOVES = ("auto", "on", "off")
 #: Rows per block of the tabulated engine (:func:`granlp.samplers._hitrun.table_sweep`), by coordinates:
 #: the fitted response decays within tens of rows, so the network is recomputed every 16 rows (measured
-#: at 15 x 1000: 820, 266, 245 and 299 ms per sweep for 1, 8, 16 and 32 rows); the charge shear's
-#: slowly decaying response keeps one row (the earlier chains).
+#: at 15 x 1000: 820, 266, 245 and 299 ms per sweep for 1, 8, 16 and 32 rows; with the far-field bound,
+#: one sweep of an equilibrated state: 67.7 ms for 16 rows, 62-64 for 24-128 at 15 x 1000, within 5 % at
+#: 15 x 200, 38 against 40-42 at 50 x 100); the charge shear's slowly decaying response keeps one row
+#: (the earlier chains).
 TABLE_BLOCK_ROWS = {"fitted": 16, "charge": 1}
 #: Near field of the tabulated engine, in rows, by coordinates: a move's change of the law values is
 #: added at once to this many rows from its own, deeper ones are logged (``near`` of
@@ -329,7 +331,8 @@ TABLE_BLOCK_ROWS = {"fitted": 16, "charge": 1}
 #: and 63 at 15 x 1000, 16.1, 10.2, 8.7 and 9.3 at 15 x 200, 91, 63, 54 and 49 at 50 x 100; after 100
 #: sweeps (the chain in equilibrium, its walks longer) 132 and 87 for 0 and 32 rows at 15 x 1000.  With
 #: the rows synced at the near field's edge (the far-field bound of ``table_sweep``), one sweep of such a
-#: state took 72-76, 70-72 and 71-79 ms for 24, 32 and 48 rows.  The charge shear gains 10-20 % at
+#: state took 72-76, 70-72 and 71-79 ms for 24, 32 and 48 rows, and 129, 110, 96, 72 and 68 ms for 0, 4,
+#: 8, 16 and 32 rows (another state, the deep rows' cache in use).  The charge shear gains 10-20 % at
 #: 16 rows and keeps 0 (its chains stay those of the logged moves bit for bit).
 TABLE_NEAR_ROWS = {"fitted": 32, "charge": 0}
 #: Default compensation ``lambda`` of the sheared coordinates ``u`` (``dp = du + lambda dC``).
