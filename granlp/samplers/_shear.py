@@ -138,14 +138,15 @@ def fit_kernel(problem):
     """
     first = _pilot_problem(problem)
     deep = _pilot_problem(problem, FIT_DEEP_DEPTH) if problem.geometry.mask.shape[0] > FIT_DEPTH else None
-    key = (_key(first), None if deep is None else _key(deep))
+    key_first = (_key(first), None)
+    key = key_first if deep is None else (_key(first), _key(deep))
     if key not in _CACHE:
-        if (_key(first), None) not in _CACHE:
-            # (a second pilot on the same slab in the coordinates of the first fit, measured at
-            # 15 x 200, mixed the mid-depth charge modes faster and the deepest ones slower, no
-            # better overall: only a deeper piling gets the second fit, on a deeper pilot)
-            _CACHE[(_key(first), None)] = _fit(first, FIT_BURN_SWEEPS, FIT_STATES)
-        k = _CACHE[(_key(first), None)]
+        if key_first not in _CACHE:
+            _CACHE[key_first] = _fit(first, FIT_BURN_SWEEPS, FIT_STATES)
+        k = _CACHE[key_first]
+        # (a second pilot on the first fit's own 48-row slab, measured at 15 x 200, mixed the
+        # mid-depth charge modes faster and the deepest ones slower, no better overall: only a
+        # deeper piling gets the second fit, on a deeper pilot)
         if deep is not None and decays(deep, k):
             k2 = _fit(deep, FIT_DEEP_BURN_SWEEPS, FIT_DEEP_STATES, kernel=k)
             if decays(deep, k2):
